@@ -1,0 +1,44 @@
+"""Error types that the CLI turns into one clear message (no traceback)."""
+
+from __future__ import annotations
+
+
+class EhdflowError(Exception):
+    """Base class of every user-facing ehdflow error."""
+
+
+class CaseError(EhdflowError, ValueError):
+    """A case-file or ``--set`` value is invalid.
+
+    Carries the dotted key, the offending value and the allowed range so the
+    message always says what to change.
+    """
+
+    def __init__(self, key: str, value, allowed: str, hint: str = ""):
+        self.key, self.value, self.allowed = key, value, allowed
+        msg = f"{key} = {value!r} is invalid: allowed {allowed}"
+        if hint:
+            msg += f" ({hint})"
+        super().__init__(msg)
+
+
+class ConvergenceError(EhdflowError, RuntimeError):
+    """An iterative solver did not reach its tolerance.
+
+    ``history`` is the residual history, ``state`` the last iterate (or any
+    object describing the state reached), so nothing is silently returned.
+    """
+
+    def __init__(self, solver: str, history, tol: float, state=None):
+        self.solver, self.history, self.tol, self.state = solver, list(history), tol, state
+        last = self.history[-1] if self.history else float("nan")
+        super().__init__(
+            f"{solver} did not converge: residual {last:.3e} after "
+            f"{len(self.history)} iterations (tolerance {tol:.1e}); "
+            f"residual history (first/last 5): {self._summary()}"
+        )
+
+    def _summary(self) -> str:
+        h = self.history
+        pick = h if len(h) <= 10 else h[:5] + h[-5:]
+        return ", ".join(f"{r:.2e}" for r in pick)
