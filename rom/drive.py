@@ -1,0 +1,64 @@
+"""Square-wave voltage drive: switching times and the drive circuit's limit."""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+from ehdflow.errors import CaseError
+
+
+class DriveLimitWarning(RuntimeWarning):
+    """The requested drive lies beyond what the paper's circuit demonstrated."""
+
+
+def check_drive_limits(drive) -> None:
+    """Warn (or raise if ``drive.strict_limits``) beyond the circuit's 20 Hz limit.
+
+    The paper's circuit (Fig. 8) reached at most 20 Hz, at 5.2 kV. We take
+    that as a frequency limit at any voltage: faster switching is flagged.
+    """
+    if drive.voltage > drive.max_voltage:
+        raise CaseError("drive.voltage_kV", drive.voltage / 1e3,
+                        f"at most {drive.max_voltage / 1e3} kV (electrode breakdown)")
+    if drive.frequency > drive.max_frequency:
+        msg = (f"{drive.frequency:g} Hz exceeds the drive circuit's demonstrated "
+               f"{drive.max_frequency:g} Hz at {drive.max_frequency_voltage / 1e3:g} kV")
+        if drive.strict_limits:
+            raise CaseError("drive.frequency_Hz", drive.frequency,
+                            f"at most {drive.max_frequency:g} Hz", hint=msg)
+        warnings.warn(msg, DriveLimitWarning, stacklevel=3)
+
+
+def segments(voltage: float, frequency: float, duty: float, t_end: float, t_start=0.0):
+    """Constant-voltage pieces [(t0, t1, V)] of the square wave on [t_start, t_end].
+
+    The wave is ``voltage`` for the first ``duty`` of each period 1/frequency
+    and zero for the rest; duty 0 and 1 give a constant drive.
+    """
+    if duty <= 0.0 or voltage == 0.0:
+        return [(t_start, t_end, 0.0)]
+    if duty >= 1.0:
+        return [(t_start, t_end, voltage)]
+    period = 1.0 / frequency
+    out = []
+    k = math.floor(t_start / period)
+    while True:
+        t_on, t_off, t_next = k * period, (k + duty) * period, (k + 1) * period
+        for a, b, v in ((t_on, t_off, voltage), (t_off, t_next, 0.0)):
+            a, b = max(a, t_start), min(b, t_end)
+            if b - a > 1e-12 * period:
+                out.append((a, b, v))
+        if t_next >= t_end:
+            return out
+        k += 1
+
+
+def square_wave(t, voltage: float, frequency: float, duty: float):
+    """Voltage [V] of the square wave at time(s) ``t`` [s] (NumPy-vectorised)."""
+    import numpy as np
+
+    t = np.asarray(t, dtype=float)
+    phase = np.mod(t * frequency, 1.0)
+    return np.where(phase < duty, voltage, 0.0) if 0 < duty < 1 else np.full_like(
+        t, voltage if duty >= 1 else 0.0)

@@ -1,0 +1,332 @@
+"""Two-degree-of-freedom Lagrangian model of the rolling ring and its slug.
+
+Generalised coordinates (the paper's theta_1, theta_2):
+
+* ``theta`` [rad], the ring's rotation; rolling without slip, the ring centre
+  moves x = R1 theta (theta > 0 rolls forward, +x);
+* ``phi`` [rad], the slug centre's angle relative to a mark on the ring.
+
+The slug's absolute angle from the downward vertical (positive on the forward
+side) is psi = phi - theta. With the slug a thin arc (CoM radius r, inertia
+m2 R2^2 about the ring centre) the Lagrangian is
+
+    T = 1/2 (J1 + m1 R1^2) theta'^2
+        + 1/2 m2 [R1^2 theta'^2 + 2 R1 r cos(psi) theta' psi' + R2^2 psi'^2]
+    U = -m2 g r cos(psi)        (ring centre at constant height)
+
+so that, with a = m2 R1 r and b = m2 R2^2,
+
+    M = [[J1 + m1 R1^2 + m2 R1^2 + b - 2 a cos psi,  a cos psi - b],
+         [a cos psi - b,                             b           ]]
+
+    M q'' = [ a sin(psi) psi'^2 + m2 g r sin psi + Q_theta,
+             -m2 g r sin psi + Q_phi ]
+
+with the generalised forces
+
+    Q_theta = -k1 R1 (m1 + m2) g sign(theta') - xi_m1 theta'   (rolling resistance)
+    Q_phi   =  p A R2 - c_ch phi'                              (pump, channel flow)
+
+The pump is an internal torque p A R2 between slug and ring (it does work on
+the relative coordinate phi only); c_ch phi'^2/2 is the Rayleigh function of
+the slug's Poiseuille flow, c_ch = xi 12 eta L A R2^2 / h^2. The pump pressure
+p [Pa] lags its target N_wet(phi) p_pair(V) with the response time tau_p.
+Rolling resistance is Coulomb-like: the ring sticks when the torque needed to
+hold it is below the break-away torque; events catch theta' = 0 and break-away.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from .drive import check_drive_limits, segments, square_wave
+from .slug import electrode_half_extents, slug_geometry, wetted_pairs
+
+STUCK = 0
+KICK_TIME = 1e-6  # s, event-free step after break-away
+
+
+@dataclass(frozen=True)
+class RingModel:
+    """SI coefficients of the 2-DOF model, precomputed from RobotParams."""
+
+    outer_radius: float          # R1 [m]
+    channel_radius: float        # R2 [m]
+    com_radius: float            # r [m]
+    slug_mass: float             # m2 [kg]
+    ring_inertia_contact: float  # J1 + m1 R1^2 [kg m^2]
+    gravity: float               # g [m/s^2]
+    rolling_torque: float        # k1 R1 (m1 + m2) g [N m]
+    breakaway_torque: float      # static ratio * rolling torque [N m]
+    ring_viscous: float          # xi_m1 [N m s]
+    channel_damping: float       # c_ch [N m s]
+    area: float                  # A [m^2]
+    pump_time: float             # tau_p [s]
+    half_angle: float            # slug half-angle beta [rad]
+    pairs: tuple                 # (outer, inner) pair counts
+    half_extents: tuple          # electrode arc half-angles [rad]
+    curve: object = field(repr=False, default=None)
+
+    @classmethod
+    def from_params(cls, params, **overrides) -> "RingModel":
+        """Build the model from RobotParams; keyword overrides replace fields."""
+        slug = slug_geometry(params)
+        ring, g = params.ring, params.simulation.gravity
+        r2 = ring.inner_radius
+        tau_roll = ring.rolling_resistance * ring.outer_radius * (ring.mass + slug.mass) * g
+        c_ch = (params.channel.dissipation_factor * 12.0 * params.liquid.viscosity * slug.length
+                * params.channel.area * r2**2 / params.channel.height**2)
+        model = cls(ring.outer_radius, r2, slug.com_radius, slug.mass,
+                    ring.inertia + ring.mass * ring.outer_radius**2, g, tau_roll,
+                    tau_roll * ring.static_resistance_ratio, ring.viscous_coefficient, c_ch,
+                    params.channel.area, params.pump.response_time, slug.half_angle,
+                    params.electrodes.pairs, electrode_half_extents(params), params.pump.curve)
+        return replace(model, **overrides) if overrides else model
+
+    # ------------------------------------------------------------ structure
+    @property
+    def a(self) -> float:
+        return self.slug_mass * self.outer_radius * self.com_radius
+
+    @property
+    def b(self) -> float:
+        return self.slug_mass * self.channel_radius**2
+
+    def mass_matrix(self, psi: float) -> np.ndarray:
+        """M(psi) [kg m^2] in the coordinates (theta, phi)."""
+        ac = self.a * math.cos(psi)
+        i0 = self.ring_inertia_contact + self.slug_mass * self.outer_radius**2 + self.b
+        return np.array([[i0 - 2.0 * ac, ac - self.b], [ac - self.b, self.b]])
+
+    def stiffness_matrix(self) -> np.ndarray:
+        """Linearised gravity stiffness K [N m/rad] about psi = 0, coordinates (theta, phi)."""
+        k = self.slug_mass * self.gravity * self.com_radius
+        return np.array([[k, -k], [-k, k]])
+
+    def energy(self, y) -> float:
+        """Kinetic + potential energy [J] of a state (theta, phi, theta', phi', p)."""
+        psi = y[1] - y[0]
+        qd = np.array([y[2], y[3]])
+        return float(0.5 * qd @ self.mass_matrix(psi) @ qd
+                     - self.slug_mass * self.gravity * self.com_radius * math.cos(psi))
+
+    def wetted_pairs(self, phi: float) -> float:
+        """Electrode pairs wetted by the slug at ring angle phi."""
+        return wetted_pairs(phi, self.half_angle, self.pairs, self.half_extents)
+
+    def pump_torque_per_pascal(self) -> float:
+        """A R2 [m^3]: internal torque per pascal of pump pressure."""
+        return self.area * self.channel_radius
+
+    def holding_torque(self, y, pressure: float) -> float:
+        """Ground torque [N m] needed to keep the ring still (theta'' = 0) in state y."""
+        psi = y[1] - y[0]
+        c, s = math.cos(psi), math.sin(psi)
+        grav = self.slug_mass * self.gravity * self.com_radius * s
+        f_phi = pressure * self.area * self.channel_radius - self.channel_damping * y[3] - grav
+        phi_dd = f_phi / self.b
+        psi_d = y[3] - y[2]
+        return (self.a * c - self.b) * phi_dd - (self.a * s * psi_d**2 + grav
+                                                   - self.ring_viscous * y[2])
+
+    # -------------------------------------------------------- right-hand side
+    def rhs_factory(self, mode: int, pressure_per_pair: float):
+        """f(t, y) for rolling forward (+1), backward (-1) or stuck (0)."""
+        a, b, m2gr = self.a, self.b, self.slug_mass * self.gravity * self.com_radius
+        i0 = self.ring_inertia_contact + self.slug_mass * self.outer_radius**2 + b
+        ar2, cch, xi = self.area * self.channel_radius, self.channel_damping, self.ring_viscous
+        tau = mode * self.rolling_torque
+        tp = self.pump_time
+        uniform = all(e >= math.pi for e in self.half_extents)
+        n_uniform = self.wetted_pairs(0.0)
+        wet = self.wetted_pairs
+        cos, sin = math.cos, math.sin
+
+        def rhs(t, y):
+            th, ph, w1, w2, p = y
+            target = pressure_per_pair * (n_uniform if uniform else wet(ph))
+            if tp > 0.0:
+                pdot = (target - p) / tp
+            else:
+                p, pdot = target, 0.0
+            psi = ph - th
+            c, s = cos(psi), sin(psi)
+            grav = m2gr * s
+            f_phi = p * ar2 - cch * w2 - grav
+            if mode == STUCK:
+                return [0.0, w2, 0.0, f_phi / b, pdot]
+            psid = w2 - w1
+            f_th = a * s * psid * psid + grav - tau - xi * w1
+            ac = a * c
+            mtt, mtp = i0 - 2.0 * ac, ac - b
+            det = mtt * b - mtp * mtp
+            return [w1, w2, (b * f_th - mtp * f_phi) / det, (mtt * f_phi - mtp * f_th) / det,
+                    pdot]
+
+        return rhs
+
+    def pressure_in(self, y, pressure_per_pair: float) -> float:
+        """The pump pressure acting in state y (the lagged state, or the target)."""
+        if self.pump_time > 0.0:
+            return y[4]
+        return pressure_per_pair * self.wetted_pairs(y[1])
+
+    def events_for(self, mode: int, pressure_per_pair: float):
+        """Terminal event: theta' = 0 when rolling, break-away when stuck."""
+        if mode == STUCK:
+            def breakaway(t, y):
+                return abs(self.holding_torque(y, self.pressure_in(y, pressure_per_pair))) \
+                    - self.breakaway_torque
+            breakaway.terminal, breakaway.direction = True, 1.0
+            return breakaway
+
+        def stops(t, y):
+            return y[2]
+        stops.terminal, stops.direction = True, -float(mode)
+        return stops
+
+    def next_mode(self, y, pressure_per_pair: float) -> int:
+        """Mode after the ring's speed reached zero (or at the start of a piece)."""
+        lam = self.holding_torque(y, self.pressure_in(y, pressure_per_pair))
+        if abs(lam) <= self.breakaway_torque:
+            return STUCK
+        return -1 if lam > 0 else 1
+
+
+@dataclass
+class SimulationResult:
+    """Sampled trajectory: time [s], angles [rad], rates [rad/s], pressure [Pa], V [V]."""
+
+    t: np.ndarray
+    theta: np.ndarray
+    phi: np.ndarray
+    omega: np.ndarray
+    phi_rate: np.ndarray
+    pressure: np.ndarray
+    voltage: np.ndarray
+    mode: np.ndarray
+    final_state: np.ndarray
+    switches: int
+    frequency: float
+
+    @property
+    def psi(self) -> np.ndarray:
+        """Slug angle from the downward vertical [rad]."""
+        return self.phi - self.theta
+
+    def mean_angular_velocity(self, periods: float = 5.0) -> float:
+        """Net rotation rate [rad/s] over the last ``periods`` drive periods."""
+        window = periods / self.frequency if self.frequency > 0 else self.t[-1] / 2
+        i0 = int(np.searchsorted(self.t, self.t[-1] - window))
+        dt = self.t[-1] - self.t[i0]
+        return float((self.theta[-1] - self.theta[i0]) / dt) if dt > 0 else 0.0
+
+
+def simulate(model: RingModel, voltage: float, frequency: float, duty: float,
+             duration: float, y0=None, rtol: float = 1e-7, atol: float = 1e-10,
+             output_rate: float = 200.0, method: str = "RK45", drive=None) -> SimulationResult:
+    """Integrate the hybrid model under a square-wave drive (SI: V, Hz, s).
+
+    ``drive`` (a params.Drive) is checked against the circuit limits when given.
+    The drive's edges split the integration into constant-voltage pieces;
+    inside each piece solve_ivp stops on rolling-direction and stick events.
+    """
+    if drive is not None:
+        check_drive_limits(drive)
+    y = np.zeros(5) if y0 is None else np.array(y0, dtype=float)
+    grid = np.arange(0.0, duration + 0.5 / output_rate, 1.0 / output_rate)
+    ts, ys, modes = [], [], []
+    mode = 1 if y[2] > 0 else (-1 if y[2] < 0 else STUCK)
+    switches = 0
+    for t0, t1, v in segments(voltage, frequency, duty, duration):
+        ppp = model.curve.pressure_per_pair(v) if model.curve is not None else 0.0
+        t = t0
+        if mode == STUCK or y[2] == 0.0:
+            mode = model.next_mode(y, ppp) if y[2] == 0.0 else mode
+        guard, kick = 0, mode != STUCK and y[2] == 0.0
+        while t < t1:
+            rhs = model.rhs_factory(mode, ppp)
+            ev = model.events_for(mode, ppp)
+            lo, hi = np.searchsorted(grid, [t, t1])
+            t_eval = np.concatenate([grid[lo:hi], [t1]]) if hi > lo else np.array([t1])
+            if t_eval[0] < t:
+                t_eval[0] = t
+            if mode == STUCK:
+                y[2] = 0.0
+            if kick and mode != STUCK:
+                # leave the stick state by a short event-free step, so that a
+                # grazing break-away (|holding torque| = break-away torque)
+                # cannot chatter at one instant
+                t_k = min(t + KICK_TIME, t1)
+                yk = solve_ivp(rhs, (t, t_k), y, method=method, rtol=rtol, atol=atol).y[:, -1]
+                lo_k, hi_k = np.searchsorted(grid, [t, t_k])
+                if hi_k > lo_k:  # (rare) output samples inside the kick: linear fill
+                    ts.append(grid[lo_k:hi_k])
+                    ys.append(np.outer(y, np.ones(hi_k - lo_k)))
+                    modes.append(np.full(hi_k - lo_k, mode))
+                t, y, kick = t_k, yk.copy(), False
+                if mode * y[2] <= 0.0:
+                    y[2], mode = 0.0, STUCK
+                continue
+            sol = solve_ivp(rhs, (t, t1), y, method=method, t_eval=t_eval, events=ev,
+                            rtol=rtol, atol=atol)
+            st = np.asarray(sol.t, dtype=float)
+            sy = np.asarray(sol.y, dtype=float).reshape(5, -1)
+            keep = st < t1
+            ts.append(st[keep])
+            ys.append(sy[:, keep])
+            modes.append(np.full(int(keep.sum()), mode))
+            if sol.status == 1 and sol.t_events[0].size:
+                t, y = float(sol.t_events[0][0]), sol.y_events[0][0].copy()
+                y[2] = 0.0
+                new = model.next_mode(y, ppp)
+                if mode == STUCK and new == STUCK:   # grazing break-away
+                    new = 1 if model.holding_torque(y, model.pressure_in(y, ppp)) < 0 else -1
+                kick = new != STUCK
+                mode = new
+                switches += 1
+                guard += 1
+                if guard > 10000:
+                    raise RuntimeError("mode chattering: >10000 switches in one drive piece")
+            else:
+                t, y = t1, sol.y[:, -1].copy()
+    ts.append(np.array([duration]))
+    ys.append(y.reshape(5, 1))
+    modes.append(np.array([mode]))
+    t = np.concatenate(ts)
+    yy = np.concatenate(ys, axis=1)
+    v_t = square_wave(t, voltage, frequency, duty)
+    return SimulationResult(t, yy[0], yy[1], yy[2], yy[3], yy[4], v_t, np.concatenate(modes),
+                            y, switches, frequency)
+
+
+def simulate_held_slug(model: RingModel, psi_held: float, omega0: float, duration: float,
+                       rtol: float = 1e-10, atol: float = 1e-12):
+    """Ring motion with the slug held at absolute angle ``psi_held`` by the pump.
+
+    The constraint phi - theta = psi_held makes phi'' = theta''; the pump torque
+    acts on phi only, so the theta row of M q'' = F gives
+    theta'' = F_theta / (M_tt + M_tp). Returns (t, omega, pump_torque).
+    """
+    if omega0 <= 0:
+        raise ValueError("omega0 must be > 0 (forward rolling)")
+    s, c = math.sin(psi_held), math.cos(psi_held)
+    m = model.mass_matrix(psi_held)
+    grav = model.slug_mass * model.gravity * model.com_radius * s
+
+    def rhs(t, y):
+        f_th = grav - model.rolling_torque * (1.0 if y[1] > 0 else 0.0) - model.ring_viscous * y[1]
+        return [y[1], f_th / (m[0, 0] + m[0, 1])]
+
+    sol = solve_ivp(rhs, (0.0, duration), [0.0, omega0], rtol=rtol, atol=atol,
+                    dense_output=True)
+    t = np.linspace(0.0, duration, 201)
+    theta, omega = sol.sol(t)
+    theta_dd = np.array([rhs(0.0, [0.0, w])[1] for w in omega])
+    # phi row: M_pt theta'' + M_pp phi'' = -m2 g r sin psi + torque - c_ch phi'
+    torque = (m[1, 0] + m[1, 1]) * theta_dd + grav + model.channel_damping * omega
+    return t, omega, torque
