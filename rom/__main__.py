@@ -1,0 +1,7 @@
+"""``python -m rom ring ...``: the ring model's command line on its own."""
+
+import sys
+
+from .cli import main
+
+sys.exit(main())

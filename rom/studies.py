@@ -1,0 +1,206 @@
+"""Studies of the ring robot: duty sweep, time response, sway, regime map, fills.
+
+Each study writes a CSV (units in the headers), a PNG and a JSON of the full
+configuration into ``out_dir`` and returns its summary numbers.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from .dynamics import RingModel, simulate
+from .output import new_figure, save_figure, write_csv, write_meta
+from .published import angular_velocity_eq17
+from .statics import static_lift, threshold_voltage
+
+STUCK_SWAY_RAD = 1e-4      # below this peak-to-peak ring motion the ring is "stuck"
+ROLL_MIN_RAD_S = 0.01      # net speed needed to call it "roll"
+
+
+def _run(params, voltage, frequency, duty, duration, model=None):
+    model = RingModel.from_params(params) if model is None else model
+    s = params.simulation
+    return simulate(model, voltage, frequency, duty, duration, rtol=s.rtol, atol=s.atol,
+                    output_rate=s.output_rate, drive=params.with_drive(
+                        voltage=voltage, frequency=frequency, duty=duty).drive)
+
+
+def classify(result, periods: float = 5.0) -> tuple:
+    """('stuck' | 'oscillate' | 'roll', net speed [rad/s], sway peak-to-peak [rad])."""
+    window = periods / result.frequency
+    i0 = int(np.searchsorted(result.t, result.t[-1] - window))
+    t, th = result.t[i0:], result.theta[i0:]
+    net = result.mean_angular_velocity(periods)
+    sway = float(np.ptp(th - (th[0] + net * (t - t[0]))))
+    if np.ptp(th) < STUCK_SWAY_RAD:
+        return "stuck", net, sway
+    if abs(net) > ROLL_MIN_RAD_S and abs(net) * window > 0.5 * sway:
+        return "roll", net, sway
+    return "oscillate", net, sway
+
+
+def period_mean(t, x, frequency):
+    """Moving average of x over one drive period."""
+    n = max(1, int(round(1.0 / (frequency * (t[1] - t[0])))))
+    return np.convolve(x, np.ones(n) / n, mode="same")
+
+
+def duty_sweep(params, out_dir, voltage=4.5e3, frequency=5.0, duties=None, duration=15.0):
+    """Mean angular velocity vs duty (Fig. 9a), beside the published eq. 17."""
+    duties = np.linspace(0.05, 0.95, 19) if duties is None else np.asarray(duties)
+    model = RingModel.from_params(params)
+    speeds, regimes, sways, eq17 = [], [], [], []
+    r, g = params.ring, params.simulation.gravity
+    for d in duties:
+        res = _run(params, voltage, frequency, float(d), duration, model)
+        reg, net, sway = classify(res)
+        speeds.append(net), regimes.append(reg), sways.append(sway)
+        eq17.append(angular_velocity_eq17(d, 1.0 / frequency, r.inertia, r.mass,
+                                          params.liquid_mass, g, r.outer_radius, r.inner_radius,
+                                          r.rolling_resistance, params.channel.area,
+                                          voltage / 1e3))
+    out = Path(out_dir)
+    write_csv(out / "duty_sweep.csv", {"duty": duties, "angular_velocity_rad_s": speeds,
+                                       "regime": regimes, "sway_peak_to_peak_rad": sways,
+                                       "published_eq17_rad_s": eq17})
+    fig, ax = new_figure()
+    ax.plot(duties * 100, speeds, "o-", label="corrected 2-DOF model")
+    ax.plot(duties * 100, eq17, "s--", label="paper eq. 17 (repaired)")
+    ax.axvline(70, color="grey", ls=":", label="paper's optimum (70 %)")
+    ax.set(xlabel="duty [%]", ylabel="mean angular velocity [rad/s]",
+           title=f"{voltage / 1e3:g} kV, {frequency:g} Hz")
+    ax.legend()
+    save_figure(fig, out / "duty_sweep.png")
+    k = int(np.argmax(speeds))
+    summary = {"best_duty": float(duties[k]), "best_angular_velocity_rad_s": float(speeds[k]),
+               "angular_velocity_at_70pct_rad_s": float(np.interp(0.7, duties, speeds))}
+    write_meta(out / "duty_sweep.json", params, "duty-sweep",
+               {"voltage_V": voltage, "frequency_Hz": frequency, "duration_s": duration},
+               summary)
+    return summary
+
+
+def time_response(params, out_dir, voltage=4.5e3, frequency=5.0, duty=0.7, duration=20.0,
+                  name="time_response"):
+    """Angular velocity vs time (Fig. 9c) or the sway at 50 % duty (Fig. 9b)."""
+    res = _run(params, voltage, frequency, duty, duration)
+    reg, net, sway = classify(res)
+    t = res.t[:-1]
+    w_avg = period_mean(t, res.omega[:-1], frequency)
+    out = Path(out_dir)
+    write_csv(out / f"{name}.csv", {
+        "time_s": t, "ring_angle_rad": res.theta[:-1], "angular_velocity_rad_s": res.omega[:-1],
+        "period_mean_angular_velocity_rad_s": w_avg, "slug_angle_rad": res.psi[:-1],
+        "pump_pressure_Pa": res.pressure[:-1], "voltage_kV": res.voltage[:-1] / 1e3})
+    fig, axes = new_figure(3, 1, sharex=True, figsize=(7, 7))
+    axes[0].plot(t, res.omega[:-1], lw=0.6, label="instantaneous")
+    axes[0].plot(t, w_avg, lw=2, label="period mean")
+    axes[0].set_ylabel("angular velocity [rad/s]")
+    axes[0].legend()
+    axes[1].plot(t, np.degrees(res.psi[:-1]))
+    axes[1].set_ylabel("slug angle [deg]")
+    axes[2].plot(t, np.degrees(res.theta[:-1]))
+    axes[2].set(ylabel="ring angle [deg]", xlabel="time [s]")
+    axes[0].set_title(f"{voltage / 1e3:g} kV, {frequency:g} Hz, duty {duty * 100:g} %: {reg}")
+    save_figure(fig, out / f"{name}.png")
+    steady = net
+    t90 = math.nan
+    if steady > ROLL_MIN_RAD_S:
+        hit = np.nonzero(w_avg >= 0.9 * steady)[0]
+        t90 = float(t[hit[0]]) if hit.size else math.nan
+    summary = {"regime": reg, "steady_angular_velocity_rad_s": steady,
+               "time_to_90pct_s": t90, "sway_peak_to_peak_rad": sway,
+               "slug_angle_peak_to_peak_deg": float(np.degrees(np.ptp(res.psi[len(t) // 2:]))),
+               "mode_switches": res.switches}
+    write_meta(out / f"{name}.json", params, name,
+               {"voltage_V": voltage, "frequency_Hz": frequency, "duty": duty,
+                "duration_s": duration}, summary)
+    return summary
+
+
+def sway(params, out_dir, voltage=4.5e3, frequency=5.0, duty=0.5, duration=10.0):
+    """The 50 % duty case of Fig. 9b."""
+    return time_response(params, out_dir, voltage, frequency, duty, duration, name="sway")
+
+
+def regime_map(params, out_dir, voltages=None, duties=None, frequency=5.0, duration=6.0):
+    """Oscillate / roll / stuck over voltage and duty."""
+    voltages = np.linspace(2e3, 6e3, 9) if voltages is None else np.asarray(voltages)
+    duties = np.linspace(0.1, 0.9, 9) if duties is None else np.asarray(duties)
+    model = RingModel.from_params(params)
+    rows = {"voltage_kV": [], "duty": [], "regime": [], "angular_velocity_rad_s": [],
+            "sway_peak_to_peak_rad": []}
+    code = {"stuck": 0, "oscillate": 1, "roll": 2}
+    grid = np.zeros((len(voltages), len(duties)))
+    for i, v in enumerate(voltages):
+        for j, d in enumerate(duties):
+            reg, net, sw = classify(_run(params, float(v), frequency, float(d), duration, model))
+            for k, x in zip(rows, (v / 1e3, d, reg, net, sw)):
+                rows[k].append(x)
+            grid[i, j] = code[reg]
+    out = Path(out_dir)
+    write_csv(out / "regime_map.csv", rows)
+    fig, ax = new_figure()
+    im = ax.pcolormesh(duties * 100, voltages / 1e3, grid, shading="nearest", cmap="viridis",
+                       vmin=0, vmax=2)
+    cb = fig.colorbar(im, ax=ax, ticks=[0, 1, 2])
+    cb.ax.set_yticklabels(["stuck", "oscillate", "roll"])
+    ax.set(xlabel="duty [%]", ylabel="voltage [kV]", title=f"regimes at {frequency:g} Hz")
+    save_figure(fig, out / "regime_map.png")
+    summary = {k: int(np.sum(grid == c)) for k, c in code.items()}
+    write_meta(out / "regime_map.json", params, "regime-map",
+               {"frequency_Hz": frequency, "duration_s": duration}, summary)
+    return summary
+
+
+def fill_configurations(params) -> dict:
+    """The shipped electrodes both ways, and a larger ring where slugs stay short."""
+    arc = replace(params.electrodes, layout="arc")
+    big = replace(params.ring, inner_radius=0.025, outer_radius=0.029)
+    return {"uniform": replace(params, electrodes=replace(params.electrodes, layout="uniform")),
+            "arc": replace(params, electrodes=arc),
+            "arc_R2_25mm": replace(params, electrodes=arc, ring=big)}
+
+
+def fill_sweep(params, out_dir, volumes_mL=None, voltage=5e3, curve_volumes_mL=(0.9, 1.2, 1.5)):
+    """Static lift of the slug's centre of mass vs fill volume (Fig. 7)."""
+    volumes = np.linspace(0.3, 1.6, 27) if volumes_mL is None else np.asarray(volumes_mL)
+    configs = fill_configurations(params)
+    cols = {"volume_mL": volumes}
+    summary = {}
+    for name, p in configs.items():
+        lifts, pairs = [], []
+        for v in volumes:
+            s = static_lift(p.with_volume(v * 1e-6), voltage)
+            lifts.append(s.lift_height * 1e3), pairs.append(s.wetted_pairs)
+        cols[f"lift_{name}_mm"] = lifts
+        cols[f"wetted_pairs_{name}"] = pairs
+        k = int(np.nanargmax(lifts))
+        summary[name] = {"best_volume_mL": float(volumes[k]), "best_lift_mm": float(lifts[k]),
+                         "threshold_voltage_kV_at_0.4mL":
+                             threshold_voltage(p.with_volume(0.4e-6)) / 1e3}
+    out = Path(out_dir)
+    write_csv(out / "fill_sweep.csv", cols)
+    vs = np.linspace(0.0, 5e3, 26)
+    curve_cols = {"voltage_kV": vs / 1e3}
+    fig, axes = new_figure(1, 2, figsize=(11, 4))
+    for name in configs:
+        axes[0].plot(volumes, cols[f"lift_{name}_mm"], "o-", ms=3, label=name)
+    axes[0].set(xlabel="fill volume [mL]", ylabel=f"CoM lift at {voltage / 1e3:g} kV [mm]")
+    axes[0].legend()
+    for vol in curve_volumes_mL:
+        for name, p in configs.items():
+            lift = [static_lift(p.with_volume(vol * 1e-6), v).lift_height * 1e3 for v in vs]
+            curve_cols[f"lift_{name}_{vol:g}mL_mm"] = lift
+            if name == "arc_R2_25mm":
+                axes[1].plot(vs / 1e3, lift, label=f"{vol:g} mL ({name})")
+    axes[1].set(xlabel="voltage [kV]", ylabel="CoM lift [mm]")
+    axes[1].legend()
+    write_csv(out / "fill_lift_vs_voltage.csv", curve_cols)
+    save_figure(fig, out / "fill_sweep.png")
+    write_meta(out / "fill_sweep.json", params, "fill-sweep", {"voltage_V": voltage}, summary)
+    return summary
