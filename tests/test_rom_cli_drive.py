@@ -1,0 +1,61 @@
+"""CLI wiring, study outputs, and the square-wave drive with its circuit limit."""
+
+import argparse
+import csv
+import warnings
+
+import numpy as np
+import pytest
+
+from ehdflow.errors import CaseError
+from rom import load_params
+from rom.cli import add_ring_parser, main
+from rom.drive import DriveLimitWarning, check_drive_limits, segments
+
+
+def test_add_ring_parser_sets_func_on_every_subcommand():
+    parser = argparse.ArgumentParser()
+    add_ring_parser(parser.add_subparsers(dest="command"))
+    for cmd in ("simulate", "duty-sweep", "regime-map", "fill-sweep"):
+        ns = parser.parse_args(["ring", cmd, "--out", "x"])
+        assert callable(ns.func)
+
+
+def test_fill_sweep_and_simulate_write_csv_with_units(tmp_path):
+    assert main(["ring", "fill-sweep", "--volumes-mL", "0.4", "1.4", "3",
+                 "--out", str(tmp_path)]) == 0
+    with open(tmp_path / "fill_sweep.csv") as fh:
+        header = next(csv.reader(fh))
+    assert header[0] == "volume_mL" and header[1].endswith("_mm")
+    assert main(["ring", "simulate", "--duration-s", "1", "--out", str(tmp_path)]) == 0
+    with open(tmp_path / "time_response.csv") as fh:
+        header = next(csv.reader(fh))
+    assert "angular_velocity_rad_s" in header and "time_s" in header
+    assert (tmp_path / "time_response.png").stat().st_size > 0
+
+
+def test_cli_reports_case_error_with_exit_code(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[ring]\nouter_radius_mm = -1\n")
+    assert main(["ring", "simulate", "--params", str(bad), "--out", str(tmp_path)]) == 2
+    assert "ring.outer_radius_mm" in capsys.readouterr().err
+
+
+def test_square_wave_segments():
+    segs = segments(4.5e3, 5.0, 0.7, 1.0)
+    on = sum(b - a for a, b, v in segs if v > 0)
+    assert on == pytest.approx(0.7)
+    assert segs[0][0] == 0.0 and segs[-1][1] == 1.0
+    assert all(np.isclose(s1[1], s2[0]) for s1, s2 in zip(segs, segs[1:]))
+
+
+def test_circuit_limit_warns_or_raises():
+    p = load_params()
+    with pytest.warns(DriveLimitWarning):
+        check_drive_limits(p.with_drive(frequency=25.0).drive)
+    with pytest.raises(CaseError) as exc:
+        check_drive_limits(p.with_drive(frequency=25.0, strict_limits=True).drive)
+    assert exc.value.key == "drive.frequency_Hz"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_drive_limits(p.with_drive(frequency=20.0).drive)
