@@ -44,9 +44,12 @@ def classify(result, periods: float = 5.0) -> tuple:
 
 
 def period_mean(t, x, frequency):
-    """Moving average of x over one drive period."""
+    """Trailing average of x over one drive period (shorter at the start)."""
     n = max(1, int(round(1.0 / (frequency * (t[1] - t[0])))))
-    return np.convolve(x, np.ones(n) / n, mode="same")
+    c = np.concatenate([[0.0], np.cumsum(x)])
+    i = np.arange(1, len(x) + 1)
+    lo = np.maximum(i - n, 0)
+    return (c[i] - c[lo]) / (i - lo)
 
 
 def duty_sweep(params, out_dir, voltage=4.5e3, frequency=5.0, duties=None, duration=15.0):

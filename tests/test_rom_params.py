@@ -4,7 +4,6 @@ import copy
 import math
 import tomllib
 
-import numpy as np
 import pytest
 
 from ehdflow.errors import CaseError
