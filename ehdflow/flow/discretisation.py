@@ -1,0 +1,250 @@
+"""Discrete incompressible Navier–Stokes system on a MAC grid: residual and Jacobian.
+
+Momentum (per unit volume, N/m³), divided form on each velocity control volume::
+
+    rho * div(u u) - mu * lap(u) + grad(p) - G e_x - f = 0
+    div(u) = 0
+
+Convection is the conservative second-order central (Harlow–Welch) form with
+linear interpolation weights, viscous terms are second-order central with a
+quadratic no-slip closure at walls and solid surfaces, the body force ``f`` is
+given at cell centres and interpolated linearly to the faces (or given directly
+on the faces). The pressure is fixed by a Lagrange multiplier: ``sum(p dV) = 0``
+over the fluid cells.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from .operators import Axis, wall_flux_operator
+
+
+def _restrict_rows(A, mask):
+    return A.tocsr()[np.flatnonzero(mask.ravel())]
+
+
+def _restrict_cols(A, mask):
+    return A.tocsc()[:, np.flatnonzero(mask.ravel())].tocsr()
+
+
+class MACSystem:
+    """Operators and bookkeeping for one grid + solid mask + wall setup.
+
+    Unknown vector ``x = [u_free, v_free, p_fluid, lambda]``.
+    """
+
+    def __init__(self, grid, solid=None, lid_velocity: float = 0.0, periodic_y: bool = False):
+        self.grid = grid
+        ax = Axis(np.asarray(grid.xf), bool(grid.periodic_x))
+        ay = Axis(np.asarray(grid.yf), bool(periodic_y))
+        self.ax, self.ay = ax, ay
+        nx, ny, nfx, nfy = ax.n, ay.n, ax.nf, ay.nf
+        self.nx, self.ny, self.nfx, self.nfy = nx, ny, nfx, nfy
+        solid = np.zeros((nx, ny), bool) if solid is None else np.asarray(solid, bool)
+        self.solid = solid
+        self.fluid = ~solid
+        self.lid_velocity = float(lid_velocity)
+
+        # --- node classification --------------------------------------------------------
+        left = np.ones((nfx, ny), bool)   # cell to the left of u-face solid (or wall)
+        right = np.ones((nfx, ny), bool)
+        i = np.arange(nfx)
+        has_l = (i > 0) | ax.periodic
+        has_r = i < nx
+        left[has_l] = solid[(i[has_l] - 1) % nx]
+        right[has_r] = solid[i[has_r]]
+        self.u_free = ~left & ~right
+        self.u_inside = left & right
+        below = np.ones((nx, nfy), bool)
+        above = np.ones((nx, nfy), bool)
+        j = np.arange(nfy)
+        has_b = (j > 0) | ay.periodic
+        has_a = j < ny
+        below[:, has_b] = solid[:, (j[has_b] - 1) % ny]
+        above[:, has_a] = solid[:, j[has_a]]
+        self.v_free = ~below & ~above
+        self.v_inside = below & above
+
+        nu_full, nv_full, np_full, nc_full = nfx * ny, nx * nfy, nx * ny, nfx * nfy
+        Ix, Iy = sp.identity(nx, format="csr"), sp.identity(ny, format="csr")
+        Ifx, Ify = sp.identity(nfx, format="csr"), sp.identity(nfy, format="csr")
+        kron = lambda a, b: sp.kron(a, b, format="csr")
+
+        # --- full-space operators -------------------------------------------------------
+        Gx = kron(ax.gradient(), Iy)            # p -> u
+        Gy = kron(Ix, ay.gradient())            # p -> v
+        Dx = kron(ax.divergence(), Iy)          # u -> p
+        Dy = kron(Ix, ay.divergence())          # v -> p
+        u_to_cells = kron(ax.to_cells(), Iy)    # u -> cells
+        v_to_cells = kron(Ix, ay.to_cells())    # v -> cells
+        u_to_corners = kron(Ifx, ay.to_faces())  # u -> corners (linear in y)
+        v_to_corners = kron(ax.to_faces(), Ify)  # v -> corners (linear in x)
+        cells_diff_u = Gx                        # d/dx of a cell quantity, on u faces
+        cells_diff_v = Gy
+        corners_diff_u = kron(Ifx, ay.divergence())  # corners -> u
+        corners_diff_v = kron(ax.divergence(), Ify)  # corners -> v
+
+        # lid value at the top-wall corners for the u interpolation
+        b_ucorner = np.zeros((nfx, nfy))
+        if not ay.periodic and self.lid_velocity != 0.0:
+            b_ucorner[:, ny] = self.lid_velocity
+        # viscous operators
+        lap_u_x = kron(ax.face_lap(), Iy)
+        node_u = np.arange(nu_full).reshape(nfx, ny)
+        corner = np.arange(nc_full).reshape(nfx, nfy)
+        Fu, bFu = wall_flux_operator(ay, node_u, corner, self.u_free, self.u_inside, nu_full, nc_full,
+                                     hi_wall_value=0.0 if ay.periodic else self.lid_velocity)
+        lap_u = lap_u_x + corners_diff_u @ Fu
+        b_lap_u = corners_diff_u @ bFu
+        lap_v_y = kron(Ix, ay.face_lap())
+        node_v = np.arange(nv_full).reshape(nx, nfy)
+        Fv, bFv = wall_flux_operator(ax, node_v.T, corner.T, self.v_free.T, self.v_inside.T, nv_full, nc_full)
+        lap_v = lap_v_y + corners_diff_v @ Fv
+        b_lap_v = corners_diff_v @ bFv
+        self._lap_u_full = lap_u
+        self._b_lap_u_full = b_lap_u
+
+        # --- restriction ----------------------------------------------------------------
+        uf, vf, pf = self.u_free, self.v_free, self.fluid
+        self.n_u, self.n_v, self.n_p = int(uf.sum()), int(vf.sum()), int(pf.sum())
+        R, C = _restrict_rows, _restrict_cols
+        self.Pu = C(sp.identity(nu_full, format="csr"), uf)   # u_free -> u_full
+        self.Pv = C(sp.identity(nv_full, format="csr"), vf)
+        self.Pp = C(sp.identity(np_full, format="csr"), pf)
+        self.lap_u = R(C(lap_u, uf), uf)
+        self.b_lap_u = b_lap_u[uf.ravel()]
+        self.lap_v = R(C(lap_v, vf), vf)
+        self.b_lap_v = b_lap_v[vf.ravel()]
+        self.grad_x = R(C(Gx, pf), uf)
+        self.grad_y = R(C(Gy, pf), vf)
+        self.div_x = R(C(Dx, uf), pf)
+        self.div_y = R(C(Dy, vf), pf)
+        # convection pieces
+        self.u_cells = C(u_to_cells, uf)
+        self.v_cells = C(v_to_cells, vf)
+        self.u_corners = C(u_to_corners, uf)
+        self.b_ucorner = b_ucorner.ravel()
+        self.v_corners = C(v_to_corners, vf)
+        self.cdu = R(cells_diff_u, uf)       # cell field -> u rows
+        self.cdv = R(cells_diff_v, vf)
+        self.kdu = R(corners_diff_u, uf)     # corner field -> u rows
+        self.kdv = R(corners_diff_v, vf)
+        # body force interpolation cell -> faces
+        self.force_to_u = R(kron(ax.to_faces(), Iy), uf)
+        self.force_to_v = R(kron(Ix, ay.to_faces()), vf)
+        self.cell_volume = np.outer(ax.widths, ay.widths)
+        self.gauge = self.cell_volume[pf] / self.cell_volume[pf].sum()
+        h = min(ax.widths.min(), ay.widths.min())
+        self.h_min = float(h)
+        self.u_volume = np.outer(ax.centre_distance(), ay.widths)[uf]
+        self.v_volume = np.outer(ax.widths, ay.centre_distance())[vf]
+        self.n_unknowns = self.n_u + self.n_v + self.n_p + 1
+        self._su = slice(0, self.n_u)
+        self._sv = slice(self.n_u, self.n_u + self.n_v)
+        self._sp = slice(self.n_u + self.n_v, self.n_u + self.n_v + self.n_p)
+
+    # --- vector helpers --------------------------------------------------------------------
+    def split(self, x):
+        return x[self._su], x[self._sv], x[self._sp], x[-1]
+
+    def forcing(self, body_force=None, face_force=None, pressure_gradient: float = 0.0):
+        """Momentum source on the free faces [N/m³]: interpolated cell force + face force + G."""
+        fu = np.full(self.n_u, float(pressure_gradient))
+        fv = np.zeros(self.n_v)
+        if body_force is not None:
+            fx, fy = body_force
+            fu += self.force_to_u @ np.asarray(fx, float).ravel()
+            fv += self.force_to_v @ np.asarray(fy, float).ravel()
+        if face_force is not None:
+            gx, gy = face_force
+            fu += np.asarray(gx, float)[: self.nfx].ravel()[self.u_free.ravel()]
+            fv += np.asarray(gy, float)[:, : self.nfy].ravel()[self.v_free.ravel()]
+        return fu, fv
+
+    def residual(self, x, rho, mu, fu, fv):
+        """Residual vector [momentum u, momentum v, continuity, gauge]."""
+        u, v, p, lam = self.split(x)
+        ru = rho * self._conv_u(u, v) - mu * (self.lap_u @ u + self.b_lap_u) + self.grad_x @ p - fu
+        rv = rho * self._conv_v(u, v) - mu * (self.lap_v @ v + self.b_lap_v) + self.grad_y @ p - fv
+        rc = self.div_x @ u + self.div_y @ v + lam
+        rg = self.gauge @ p
+        return np.concatenate([ru, rv, rc, [rg]])
+
+    def _parts(self, u, v):
+        uc = self.u_cells @ u
+        vc = self.v_cells @ v
+        uk = self.u_corners @ u + self.b_ucorner
+        vk = self.v_corners @ v
+        return uc, vc, uk, vk
+
+    def _conv_u(self, u, v):
+        uc, vc, uk, vk = self._parts(u, v)
+        return self.cdu @ (uc * uc) + self.kdu @ (uk * vk)
+
+    def _conv_v(self, u, v):
+        uc, vc, uk, vk = self._parts(u, v)
+        return self.kdv @ (uk * vk) + self.cdv @ (vc * vc)
+
+    def jacobian(self, x, rho, mu, mass_coefficient: float = 0.0):
+        """Exact Jacobian of :meth:`residual` (plus ``mass_coefficient`` on velocity rows)."""
+        u, v, _, _ = self.split(x)
+        uc, vc, uk, vk = self._parts(u, v)
+        dg = sp.diags
+        Juu = -mu * self.lap_u
+        Jvv = -mu * self.lap_v
+        Juv = Jvu = None
+        if rho != 0.0:
+            Juu = Juu + rho * (self.cdu @ dg(2 * uc) @ self.u_cells + self.kdu @ dg(vk) @ self.u_corners)
+            Juv = rho * (self.kdu @ dg(uk) @ self.v_corners)
+            Jvu = rho * (self.kdv @ dg(vk) @ self.u_corners)
+            Jvv = Jvv + rho * (self.kdv @ dg(uk) @ self.v_corners + self.cdv @ dg(2 * vc) @ self.v_cells)
+        if mass_coefficient:
+            Juu = Juu + mass_coefficient * sp.identity(self.n_u)
+            Jvv = Jvv + mass_coefficient * sp.identity(self.n_v)
+        ones = sp.csr_matrix(np.ones((self.n_p, 1)))
+        blocks = [
+            [Juu, Juv, self.grad_x, None],
+            [Jvu, Jvv, self.grad_y, None],
+            [self.div_x, self.div_y, None, ones],
+            [None, None, sp.csr_matrix(self.gauge[None, :]), None],
+        ]
+        return sp.bmat(blocks, format="csc")
+
+    # --- field reconstruction ----------------------------------------------------------------
+    def full_fields(self, x):
+        """(u on all x-faces (nx+1, ny), v on all y-faces (nx, ny+1), p (nx, ny), NaN in solids)."""
+        u, v, p, _ = self.split(x)
+        uf = np.zeros(self.nfx * self.ny); uf[self.u_free.ravel()] = u
+        vf = np.zeros(self.nx * self.nfy); vf[self.v_free.ravel()] = v
+        pf = np.full(self.nx * self.ny, np.nan); pf[self.fluid.ravel()] = p
+        uf = uf.reshape(self.nfx, self.ny)
+        vf = vf.reshape(self.nx, self.nfy)
+        if self.ax.periodic:
+            uf = np.vstack([uf, uf[:1]])
+        if self.ay.periodic:
+            vf = np.hstack([vf, vf[:, :1]])
+        return uf, vf, pf.reshape(self.nx, self.ny)
+
+    def pack(self, u_faces, v_faces, p=None):
+        """Inverse of :meth:`full_fields` (velocity on full face arrays, p optional)."""
+        u = np.asarray(u_faces, float)[: self.nfx].ravel()[self.u_free.ravel()]
+        v = np.asarray(v_faces, float)[:, : self.nfy].ravel()[self.v_free.ravel()]
+        if p is None:
+            pp = np.zeros(self.n_p)
+        else:
+            pp = np.asarray(p, float).ravel()[self.fluid.ravel()]
+            pp = pp - self.gauge @ pp
+        return np.concatenate([u, v, pp, [0.0]])
+
+    def kinetic_energy(self, x, rho):
+        """Kinetic energy per unit depth [J/m] with MAC control volumes."""
+        u, v, _, _ = self.split(x)
+        return 0.5 * rho * (np.sum(self.u_volume * u * u) + np.sum(self.v_volume * v * v))
+
+    def residual_norm(self, r, mu):
+        """Infinity norm with continuity rows scaled to momentum units (mu / h_min)."""
+        scale = np.ones_like(r)
+        scale[self._sp] = mu / self.h_min
+        return float(np.max(np.abs(r * scale)))
