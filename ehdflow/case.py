@@ -1,7 +1,7 @@
 """Case files: TOML in, frozen dataclasses out.
 
-A case file has the sections ``[case] [geometry] [liquid] [electric] [grid]
-[solver] [output]`` (every key optional; defaults are the paper's pump in
+A case file has the sections ``[case] [geometry] [liquid] [electric]
+[charge] [grid] [solver] [output]`` (every key optional; defaults are the paper's pump in
 HFE-7300). ``geometry.file`` names a geometry TOML in ``geometries/`` whose
 ``[geometry]`` table is the base the case's own keys override. ``--set
 section.key=value`` overrides are applied last, with the same checks.
@@ -19,6 +19,7 @@ from pathlib import Path
 
 from ._version import __version__
 from .errors import CaseError
+from .charge.section import ChargeSection
 from .geometry import GeometrySection
 from .schema import build_section, meta, parse_override, section_dict
 
@@ -101,6 +102,7 @@ SECTIONS = {
     "geometry": GeometrySection,
     "liquid": LiquidSection,
     "electric": ElectricSection,
+    "charge": ChargeSection,
     "grid": GridSection,
     "solver": SolverSection,
     "output": OutputSection,
@@ -115,6 +117,7 @@ class Case:
     geometry: GeometrySection
     liquid: LiquidSection
     electric: ElectricSection
+    charge: ChargeSection
     grid: GridSection
     solver: SolverSection
     output: OutputSection

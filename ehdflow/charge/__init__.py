@@ -1,0 +1,1 @@
+"""Space-charge models (unipolar injection, bipolar conduction): registered on import."""
