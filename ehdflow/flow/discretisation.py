@@ -9,8 +9,11 @@ Convection is the conservative second-order central (Harlow–Welch) form with
 linear interpolation weights, viscous terms are second-order central with a
 quadratic no-slip closure at walls and solid surfaces, the body force ``f`` is
 given at cell centres and interpolated linearly to the faces (or given directly
-on the faces). The pressure is fixed by a Lagrange multiplier: ``sum(p dV) = 0``
-over the fluid cells.
+on the faces). The pressure level is fixed by setting p = 0 in one reference
+fluid cell and dropping that cell's continuity equation (implied by the others:
+the net flux out of a closed or periodic domain vanishes); output pressures are
+shifted to zero volume mean. (A Lagrange multiplier would add a dense row and
+column, which makes sparse LU about four times slower.)
 """
 
 from __future__ import annotations
@@ -32,7 +35,7 @@ def _restrict_cols(A, mask):
 class MACSystem:
     """Operators and bookkeeping for one grid + solid mask + wall setup.
 
-    Unknown vector ``x = [u_free, v_free, p_fluid, lambda]``.
+    Unknown vector ``x = [u_free, v_free, p_fluid_except_reference]``.
     """
 
     def __init__(self, grid, solid=None, lid_velocity: float = 0.0, periodic_y: bool = False):
@@ -45,6 +48,8 @@ class MACSystem:
         solid = np.zeros((nx, ny), bool) if solid is None else np.asarray(solid, bool)
         self.solid = solid
         self.fluid = ~solid
+        self.p_unknown = self.fluid.copy()
+        self.p_unknown.flat[int(np.flatnonzero(self.fluid.ravel())[0])] = False
         self.lid_velocity = float(lid_velocity)
 
         # --- node classification --------------------------------------------------------
@@ -103,11 +108,10 @@ class MACSystem:
         Fv, bFv = wall_flux_operator(ax, node_v.T, corner.T, self.v_free.T, self.v_inside.T, nv_full, nc_full)
         lap_v = lap_v_y + corners_diff_v @ Fv
         b_lap_v = corners_diff_v @ bFv
-        self._lap_u_full = lap_u
-        self._b_lap_u_full = b_lap_u
+        u_yy, b_u_yy = corners_diff_u @ Fu, corners_diff_u @ bFu
 
         # --- restriction ----------------------------------------------------------------
-        uf, vf, pf = self.u_free, self.v_free, self.fluid
+        uf, vf, pf = self.u_free, self.v_free, self.p_unknown
         self.n_u, self.n_v, self.n_p = int(uf.sum()), int(vf.sum()), int(pf.sum())
         R, C = _restrict_rows, _restrict_cols
         self.Pu = C(sp.identity(nu_full, format="csr"), uf)   # u_free -> u_full
@@ -115,6 +119,8 @@ class MACSystem:
         self.Pp = C(sp.identity(np_full, format="csr"), pf)
         self.lap_u = R(C(lap_u, uf), uf)
         self.b_lap_u = b_lap_u[uf.ravel()]
+        self.u_yy = R(C(u_yy, uf), uf)  # d²u/dy² on the free u nodes (flow-rate quadrature)
+        self.b_u_yy = b_u_yy[uf.ravel()]
         self.lap_v = R(C(lap_v, vf), vf)
         self.b_lap_v = b_lap_v[vf.ravel()]
         self.grad_x = R(C(Gx, pf), uf)
@@ -135,19 +141,19 @@ class MACSystem:
         self.force_to_u = R(kron(ax.to_faces(), Iy), uf)
         self.force_to_v = R(kron(Ix, ay.to_faces()), vf)
         self.cell_volume = np.outer(ax.widths, ay.widths)
-        self.gauge = self.cell_volume[pf] / self.cell_volume[pf].sum()
+        self.gauge = self.cell_volume[self.fluid] / self.cell_volume[self.fluid].sum()
         h = min(ax.widths.min(), ay.widths.min())
         self.h_min = float(h)
         self.u_volume = np.outer(ax.centre_distance(), ay.widths)[uf]
         self.v_volume = np.outer(ax.widths, ay.centre_distance())[vf]
-        self.n_unknowns = self.n_u + self.n_v + self.n_p + 1
+        self.n_unknowns = self.n_u + self.n_v + self.n_p
         self._su = slice(0, self.n_u)
         self._sv = slice(self.n_u, self.n_u + self.n_v)
         self._sp = slice(self.n_u + self.n_v, self.n_u + self.n_v + self.n_p)
 
     # --- vector helpers --------------------------------------------------------------------
     def split(self, x):
-        return x[self._su], x[self._sv], x[self._sp], x[-1]
+        return x[self._su], x[self._sv], x[self._sp], None
 
     def forcing(self, body_force=None, face_force=None, pressure_gradient: float = 0.0):
         """Momentum source on the free faces [N/m³]: interpolated cell force + face force + G."""
@@ -165,12 +171,11 @@ class MACSystem:
 
     def residual(self, x, rho, mu, fu, fv):
         """Residual vector [momentum u, momentum v, continuity, gauge]."""
-        u, v, p, lam = self.split(x)
+        u, v, p, _ = self.split(x)
         ru = rho * self._conv_u(u, v) - mu * (self.lap_u @ u + self.b_lap_u) + self.grad_x @ p - fu
         rv = rho * self._conv_v(u, v) - mu * (self.lap_v @ v + self.b_lap_v) + self.grad_y @ p - fv
-        rc = self.div_x @ u + self.div_y @ v + lam
-        rg = self.gauge @ p
-        return np.concatenate([ru, rv, rc, [rg]])
+        rc = self.div_x @ u + self.div_y @ v
+        return np.concatenate([ru, rv, rc])
 
     def _parts(self, u, v):
         uc = self.u_cells @ u
@@ -203,12 +208,10 @@ class MACSystem:
         if mass_coefficient:
             Juu = Juu + mass_coefficient * sp.identity(self.n_u)
             Jvv = Jvv + mass_coefficient * sp.identity(self.n_v)
-        ones = sp.csr_matrix(np.ones((self.n_p, 1)))
         blocks = [
-            [Juu, Juv, self.grad_x, None],
-            [Jvu, Jvv, self.grad_y, None],
-            [self.div_x, self.div_y, None, ones],
-            [None, None, sp.csr_matrix(self.gauge[None, :]), None],
+            [Juu, Juv, self.grad_x],
+            [Jvu, Jvv, self.grad_y],
+            [self.div_x, self.div_y, None],
         ]
         return sp.bmat(blocks, format="csc")
 
@@ -218,7 +221,9 @@ class MACSystem:
         u, v, p, _ = self.split(x)
         uf = np.zeros(self.nfx * self.ny); uf[self.u_free.ravel()] = u
         vf = np.zeros(self.nx * self.nfy); vf[self.v_free.ravel()] = v
-        pf = np.full(self.nx * self.ny, np.nan); pf[self.fluid.ravel()] = p
+        pf = np.zeros(self.nx * self.ny); pf[self.p_unknown.ravel()] = p
+        pf[self.fluid.ravel()] -= self.gauge @ pf[self.fluid.ravel()]
+        pf[self.solid.ravel()] = np.nan
         uf = uf.reshape(self.nfx, self.ny)
         vf = vf.reshape(self.nx, self.nfy)
         if self.ax.periodic:
@@ -234,9 +239,21 @@ class MACSystem:
         if p is None:
             pp = np.zeros(self.n_p)
         else:
-            pp = np.asarray(p, float).ravel()[self.fluid.ravel()]
-            pp = pp - self.gauge @ pp
-        return np.concatenate([u, v, pp, [0.0]])
+            pp = np.asarray(p, float).ravel()
+            pp = (pp - pp[self.fluid.ravel() & ~self.p_unknown.ravel()][0])[self.p_unknown.ravel()]
+        return np.concatenate([u, v, pp])
+
+    def flow_rate(self, x) -> float:
+        """Q' [m²/s]: (1/L) ∫∫ u dA over the u control volumes.
+
+        Each u value is turned into its y-cell average, u + dy²/24 ∂²u/∂y²
+        (the discrete second derivative, including the wall closure), so the
+        quadrature is exact for parabolic profiles.
+        """
+        u = self.split(x)[0]
+        dy = np.broadcast_to(self.ay.widths, (self.nfx, self.ny))[self.u_free]
+        mean_u = u + dy ** 2 / 24.0 * (self.u_yy @ u + self.b_u_yy)
+        return float(np.sum(self.u_volume * mean_u) / self.ax.span)
 
     def kinetic_energy(self, x, rho):
         """Kinetic energy per unit depth [J/m] with MAC control volumes."""

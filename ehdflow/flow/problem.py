@@ -79,7 +79,8 @@ class FlowSolution:
         total pressure), mean zero over the fluid; NaN in solid cells.
     u_cells, v_cells : velocities averaged to cell centres [m/s] (0 in solids).
     flow_rate : Q' [m²/s], volume flux per unit depth through a cross-section,
-        = (1/L) ∫∫ u dA (the same through every section of a periodic steady flow).
+        = (1/L) ∫∫ u dA (the same through every section of a periodic steady
+        flow), with a quadrature exact for profiles parabolic in y.
     residual_history : scaled residual per iteration (relative to the forcing).
     """
 
@@ -140,11 +141,7 @@ def make_solution(system, x, params, history=(), iterations=0, time=None, extra=
     uc = 0.5 * (u[1:] + u[:-1])
     vc = 0.5 * (v[:, 1:] + v[:, :-1])
     g = system.grid
-    ax, ay = system.ax, system.ay
-    # volume average of u over the MAC u-control volumes (= flux through a section when steady)
-    uu = u[: system.nfx]
-    vol = np.outer(ax.centre_distance(), ay.widths)
-    q = float(np.sum(uu * vol) / ax.span)
+    q = system.flow_rate(x)
     return FlowSolution(grid=g, params=params, u_faces=u, v_faces=v, p=p, u_cells=uc, v_cells=vc,
                         flow_rate=q, residual_history=tuple(float(h) for h in history),
                         iterations=int(iterations), solid=None if not system.solid.any() else system.solid.copy(),

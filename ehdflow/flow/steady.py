@@ -14,7 +14,7 @@ __all__ = ["solve_steady_flow", "newton_solve"]
 
 def lu_factor(J):
     """Sparse LU of a saddle-point Jacobian (SuperLU, COLAMD ordering)."""
-    return spla.splu(J, permc_spec="COLAMD", diag_pivot_thresh=0.1)
+    return spla.splu(J, permc_spec="COLAMD")
 
 
 def newton_solve(system: MACSystem, x0, rho, mu, fu, fv, tol, max_iter, r_ref,

@@ -1,0 +1,12 @@
+"""Incompressible Navier–Stokes flow with a body force on a staggered (MAC) grid.
+
+Public API::
+
+    FlowParameters, FlowSolution           # frozen parameter / result containers
+    solve_steady_flow(grid, rho, mu, ...)  # Newton + sparse LU, tight residuals
+"""
+
+from .problem import FlowParameters, FlowSolution
+from .steady import solve_steady_flow
+
+__all__ = ["FlowParameters", "FlowSolution", "solve_steady_flow"]
