@@ -39,41 +39,53 @@ def _interpolator(grid, values, fluid):
     return RegularGridInterpolator((grid.xc, grid.yc), v, bounds_error=False, fill_value=None)
 
 
-def peak_field(problem, Ex, Ey, distance: float, n_angles: int = 181):
-    """Peak |E| [V/m] on arcs of radius ``distance`` [m] around every electrode edge.
+def peak_field(problem, Ex, Ey, distance: float, n_angles: int = 720, wall_band: float = 0.25):
+    """Peak field [V/m]: the largest, over electrode edges, of the mean |E| on a
+    circle of radius ``distance`` [m] around the edge.
 
     The field at a sharp edge is singular (r^-1/2 at a flush knife edge,
     r^-1/3 at a right-angle corner), so the maximum over the grid grows
-    without bound on refinement. This measure samples |E| by bilinear
-    interpolation of the cell-centred field on circles of fixed radius
-    around each edge, keeping the points in the liquid, which converges.
-    Points whose interpolation stencil touches a solid are skipped.
-    Returns (value, (x, y) of the maximum).
+    without bound on refinement. Here |E| is sampled by bilinear
+    interpolation of the cell-centred field on a circle of fixed radius
+    around each edge point, keeping the points in the liquid at least
+    ``wall_band × distance`` from the walls and the electrode surfaces (a
+    fixed, grid-independent arc, on which nothing is extrapolated across a
+    boundary half cell once the grid resolves the band; on coarser grids
+    points whose stencil touches a solid are dropped). The arc mean is a smooth functional of the solution and converges
+    cleanly; the arc maximum (also returned) converges too but can switch
+    between the two ends of an arc from one grid to the next.
+
+    Returns (peak, (x, y) of the edge with the peak, arc maximum).
     """
     grid, geom, tags = problem.grid, problem.geometry, problem.tags
     fluid = tags.fluid
     ix = _interpolator(grid, Ex, fluid)
     iy = _interpolator(grid, Ey, fluid)
-    best, where = -np.inf, (np.nan, np.nan)
+    best, where, arc_max = -np.inf, (np.nan, np.nan), -np.inf
+    ang = np.linspace(0.0, 2.0 * np.pi, n_angles, endpoint=False)
     for e in geom.electrodes:
         for x0, y0 in e.edge_points(geom.height):
-            ang = np.linspace(0.0, 2.0 * np.pi, 4 * n_angles, endpoint=False)
             xs = x0 + distance * np.cos(ang)
             ys = y0 + distance * np.sin(ang)
-            inside = (ys > grid.yf[0]) & (ys < grid.yf[-1])
-            inside &= ~np.any([el.contains(xs, ys, geom.height) for el in geom.electrodes], axis=0)
+            band = wall_band * distance
+            inside = (ys >= grid.yf[0] + band) & (ys <= grid.yf[-1] - band)
+            inside &= ~np.any([el.dilated(band).contains(xs, ys, geom.height) for el in geom.electrodes
+                               if el.thickness > 0], axis=0) if any(el.thickness > 0 for el in geom.electrodes) \
+                else True
             if grid.periodic_x:
                 xs = grid.xf[0] + np.mod(xs - grid.xf[0], grid.length)
             pts = np.column_stack([xs, ys])[inside]
             if pts.size == 0:
                 continue
             mag = np.hypot(ix(pts), iy(pts))
-            if np.all(np.isnan(mag)):
+            mag = mag[np.isfinite(mag)]
+            if mag.size == 0:
                 continue
-            j = int(np.nanargmax(mag))
-            if mag[j] > best:
-                best, where = float(mag[j]), (float(pts[j, 0]), float(pts[j, 1]))
-    return best, where
+            arc_max = max(arc_max, float(mag.max()))
+            mean = float(mag.mean())
+            if mean > best:
+                best, where = mean, (float(x0), float(y0))
+    return best, where, arc_max
 
 
 def midgap_wall_field(problem, Ex, Ey) -> float:

@@ -81,6 +81,10 @@ class Electrode:
             return 0.0
         return self.thickness / math.tan(self.face_angle)
 
+    def dilated(self, d: float) -> "Electrode":
+        """The electrode grown by ``d`` [m] on its sides and top (for exclusion bands)."""
+        return Electrode(self.tag, self.wall, self.x0 - d, self.x1 + d, self.thickness + d, self.face_angle)
+
     def edge_points(self, height: float) -> list[tuple[float, float]]:
         """The convex corners where the field is singular (knife or corner edges)."""
         b = self.bevel

@@ -45,8 +45,9 @@ class PotentialSolution:
     """Potential and derived fields of one pair cell (SI units, per unit depth).
 
     ``currents``: current from the liquid into each electrode [A/m], by name;
-    ``charge``: ε∇·E [C/m³]; ``peak_field`` [V/m] at ``peak_field_distance``
-    [m] from the edges; ``linear_iterations``/``linear_residuals`` per solve;
+    ``charge``: ε∇·E [C/m³]; ``peak_field`` [V/m]: the largest arc-mean |E|
+    at ``peak_field_distance`` [m] from an electrode edge (``peak_field_arc_max``
+    the largest value on those arcs; see fields.peak_field); ``linear_iterations``/``linear_residuals`` per solve;
     ``nonlinear_history``: max |Δφ|/V of each Picard step.
     """
 
@@ -66,6 +67,7 @@ class PotentialSolution:
     linear_residuals: list
     nonlinear_history: list = field(default_factory=list)
     wall_time: float = 0.0
+    peak_field_arc_max: float = float("nan")
 
     @property
     def Emag(self) -> np.ndarray:
@@ -117,7 +119,7 @@ def solve_potential(problem, voltage: float, sigma0: float, permittivity_rel: fl
     q = charge_density(problem.grid, op, Exf, Eyf, eps)
     raw = dirichlet_fluxes(op, phi)
     currents = {ELECTRODE_NAMES[t]: val for t, val in raw.items() if t in ELECTRODE_NAMES}
-    peak, loc = peak_field(problem, Ex, Ey, peak_distance)
+    peak, loc, arc_max = peak_field(problem, Ex, Ey, peak_distance)
     mid = midgap_wall_field(problem, Ex, Ey)
     return PotentialSolution(phi, Ex, Ey, Exf, Eyf, sigma, q, currents, peak, loc, peak_distance, mid,
-                             iters, resids, history, time.perf_counter() - t0)
+                             iters, resids, history, time.perf_counter() - t0, arc_max)

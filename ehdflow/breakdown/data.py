@@ -1,0 +1,110 @@
+"""Breakdown observations: the paper's Fig. 6 points and user CSV files.
+
+A breakdown CSV has the columns ``gap_mm,breakdown_voltage_kV,censored`` and
+optionally ``uncertainty_kV``. ``censored`` is 1 (or true/yes) when the gap
+*withstood* that voltage (a lower bound on its breakdown voltage) and 0 when
+it broke down there. A missing or empty ``uncertainty_kV`` means "unknown":
+the fit then estimates the scatter from the residuals. Lines starting with
+``#`` are comments.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..errors import CaseError
+
+REQUIRED_COLUMNS = ("gap_mm", "breakdown_voltage_kV", "censored")
+OPTIONAL_COLUMNS = ("uncertainty_kV",)
+_TRUE = {"1", "true", "yes", "y", "t"}
+_FALSE = {"0", "false", "no", "n", "f"}
+
+
+@dataclass(frozen=True)
+class BreakdownPoint:
+    """One observation: a gap [mm] broke down at (or withstood, if censored) a voltage [kV]."""
+
+    gap_mm: float
+    voltage_kV: float
+    censored: bool = False
+    uncertainty_kV: float | None = None
+
+    def as_row(self) -> dict:
+        return {"gap_mm": self.gap_mm, "breakdown_voltage_kV": self.voltage_kV,
+                "censored": int(self.censored),
+                "uncertainty_kV": "" if self.uncertainty_kV is None else self.uncertainty_kV}
+
+
+#: REFERENCE.md §1, Fig. 6 of the paper: 0.3 mm fails at about 6 kV, 0.6 mm at
+#: 8 kV, 0.9 mm at 10 kV; 1.2 mm withstands 10 kV (censored). "About" is read
+#: as a standard uncertainty of 0.5 kV. data/breakdown_paper_fig6.csv is the
+#: same table in the CSV format users supply.
+PAPER_FIG6 = (
+    BreakdownPoint(0.3, 6.0, False, 0.5),
+    BreakdownPoint(0.6, 8.0, False, 0.5),
+    BreakdownPoint(0.9, 10.0, False, 0.5),
+    BreakdownPoint(1.2, 10.0, True, 0.5),
+)
+PAPER_SOURCE = "paper Fig. 6 (REFERENCE.md §1), ±0.5 kV"
+
+
+def _number(text, key, line, allowed, lo_open=0.0):
+    try:
+        v = float(text)
+    except (TypeError, ValueError):
+        raise CaseError(key, text, allowed, f"line {line}: expected a number") from None
+    if not math.isfinite(v) or v <= lo_open:
+        raise CaseError(key, text, allowed, f"line {line}")
+    return v
+
+
+def parse_breakdown_csv(text: str, source: str = "<csv>") -> tuple[BreakdownPoint, ...]:
+    """Parse breakdown observations from CSV text (see the module docstring)."""
+    lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
+    if not lines:
+        raise CaseError(f"{source}", "(empty)", "a CSV with columns " + ",".join(REQUIRED_COLUMNS))
+    reader = csv.DictReader(io.StringIO("\n".join(lines)))
+    header = [h.strip() for h in (reader.fieldnames or [])]
+    missing = [c for c in REQUIRED_COLUMNS if c not in header]
+    if missing:
+        raise CaseError(f"{source} columns", ",".join(header),
+                        "a header with " + ",".join(REQUIRED_COLUMNS) + " [,uncertainty_kV]",
+                        "missing " + ", ".join(missing))
+    points = []
+    for i, raw in enumerate(reader, start=2):
+        row = {(k or "").strip(): (v or "").strip() for k, v in raw.items() if k is not None}
+        g = _number(row["gap_mm"], f"{source}: gap_mm", i, "a number > 0 mm")
+        v = _number(row["breakdown_voltage_kV"], f"{source}: breakdown_voltage_kV", i, "a number > 0 kV")
+        flag = row["censored"].lower()
+        if flag not in _TRUE | _FALSE:
+            raise CaseError(f"{source}: censored", row["censored"], "0/1 (or true/false)", f"line {i}")
+        u = row.get("uncertainty_kV", "")
+        unc = None if u == "" else _number(u, f"{source}: uncertainty_kV", i, "a number > 0 kV, or empty")
+        points.append(BreakdownPoint(g, v, flag in _TRUE, unc))
+    if not points:
+        raise CaseError(f"{source}", "(no data rows)", "at least two breakdown observations")
+    return tuple(points)
+
+
+def read_breakdown_csv(path) -> tuple[BreakdownPoint, ...]:
+    """Read a breakdown CSV file (CaseError naming the file and field on any problem)."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (FileNotFoundError, IsADirectoryError, PermissionError, UnicodeDecodeError) as exc:
+        raise CaseError("--data", str(path), "a readable breakdown CSV file", type(exc).__name__) from None
+    return parse_breakdown_csv(text, source=str(path))
+
+
+def breakdown_csv_text(points) -> str:
+    """The CSV text of ``points`` (inverse of ``parse_breakdown_csv``)."""
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(REQUIRED_COLUMNS + OPTIONAL_COLUMNS), lineterminator="\n")
+    w.writeheader()
+    for p in points:
+        w.writerow(p.as_row())
+    return buf.getvalue()

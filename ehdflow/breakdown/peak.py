@@ -1,0 +1,126 @@
+"""Converged peak electric field of a case: a three-grid study with Richardson extrapolation.
+
+The field at an electrode edge is singular (REFERENCE.md §4), so the peak
+field is measured as in ``ehdflow.fields.peak_field``: the maximum |E| on
+circles of radius ``output.peak_field_distance_mm`` around every edge, which
+converges under refinement. The study solves the uniform-conductivity Ohmic
+problem at 1 V on nested grids (``refine_extra`` = 0, 1, 2 by default: each
+level halves every cell), and because that problem is linear in V, the peak
+field at a voltage V is V × the 1 V value: one study per geometry serves every
+voltage. Cases with another charge model or conductivity law are evaluated
+with this space-charge-free field (the report says so).
+
+Grid error: observed order p = ln((f₃ − f₂)/(f₂ − f₁))/ln 2 (f₁ finest),
+Richardson value f₁ + (f₁ − f₂)/(2^p − 1), and Roache's grid convergence
+index on the finest grid, GCI = 1.25·|f₁ − f₂|/(2^p − 1), with p capped at
+the formal order 2 (a higher observed order would shrink the error bar
+without justification). If the three values do not converge monotonically
+the error is 3·max|Δf| and p is NaN.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import CaseError
+from ..potential import SolverControls, solve_potential
+from ..problem import build_problem
+
+FORMAL_ORDER = 2.0
+SAFETY_FACTOR = 1.25
+_CACHE: dict = {}
+
+
+@dataclass(frozen=True)
+class PeakFieldStudy:
+    """Peak and mid-gap wall fields per volt [V/m per V] on nested grids, with the grid error."""
+
+    gap_mm: float
+    distance_m: float
+    levels: tuple
+    cells: tuple
+    peak_per_volt: tuple
+    midgap_per_volt: tuple
+    observed_order: float
+    extrapolated_per_volt: float
+    grid_error_per_volt: float
+    wall_time_s: float
+    input_hash: str
+
+    @property
+    def fine_per_volt(self) -> float:
+        """Peak field per volt on the finest grid (the value reported; GCI applies to it)."""
+        return self.peak_per_volt[-1]
+
+    @property
+    def midgap_fine_per_volt(self) -> float:
+        return self.midgap_per_volt[-1]
+
+    @property
+    def relative_grid_error(self) -> float:
+        return self.grid_error_per_volt / abs(self.fine_per_volt)
+
+    def summary(self) -> dict:
+        return {"gap_mm": self.gap_mm, "peak_field_distance_mm": self.distance_m * 1e3,
+                "levels": list(self.levels), "cells": list(self.cells),
+                "peak_field_per_volt": list(self.peak_per_volt),
+                "midgap_field_per_volt": list(self.midgap_per_volt),
+                "observed_order": self.observed_order,
+                "richardson_per_volt": self.extrapolated_per_volt,
+                "gci_per_volt": self.grid_error_per_volt, "gci_relative": self.relative_grid_error,
+                "wall_time_s": self.wall_time_s}
+
+
+def richardson(values, ratio: float = 2.0, formal_order: float = FORMAL_ORDER,
+               safety: float = SAFETY_FACTOR) -> tuple[float, float, float]:
+    """(observed order, extrapolated value, GCI of the finest value) from coarse→fine ``values``."""
+    f3, f2, f1 = (float(v) for v in values[-3:])
+    d21, d32 = f1 - f2, f2 - f3
+    if d21 == 0.0:
+        return (math.inf, f1, 0.0)
+    if d32 == 0.0 or d32 / d21 <= 0.0:
+        return (math.nan, f1, 3.0 * max(abs(d21), abs(d32)))
+    p = math.log(d32 / d21) / math.log(ratio)
+    if p <= 0.0:
+        return (p, f1, 3.0 * max(abs(d21), abs(d32)))
+    ext = f1 + d21 / (ratio ** p - 1.0)
+    p_used = min(p, formal_order)
+    return (p, ext, safety * abs(d21) / (ratio ** p_used - 1.0))
+
+
+def unit_fields(case, refine_extra: int = 0, distance_m: float | None = None):
+    """(peak, mid-gap wall) field [V/m] at 1 V on one grid, cached by the case's input hash."""
+    d = case.output.peak_field_distance_mm * 1e-3 if distance_m is None else float(distance_m)
+    key = (case.input_hash(), int(refine_extra), d)
+    if key not in _CACHE:
+        problem = build_problem(case, refine_extra=refine_extra)
+        sol = solve_potential(problem, 1.0, case.liquid.conductivity_S_m, case.liquid.permittivity_rel,
+                              case.liquid.temperature_K, "uniform", SolverControls.from_section(case.solver),
+                              peak_distance=d)
+        if not math.isfinite(sol.peak_field):
+            raise CaseError("output.peak_field_distance_mm", d * 1e3,
+                            "a distance whose circles reach the liquid around the electrode edges")
+        _CACHE[key] = (float(sol.peak_field), float(sol.midgap_wall_field), int(np.prod(problem.grid.shape)))
+    return _CACHE[key]
+
+
+def peak_field_study(case, levels=(0, 1, 2), distance_m: float | None = None) -> PeakFieldStudy:
+    """Three-grid peak-field study of ``case`` (see the module docstring)."""
+    levels = tuple(int(k) for k in levels)
+    if len(levels) < 3 or any(b - a != 1 for a, b in zip(levels, levels[1:])) or levels[0] < 0:
+        raise CaseError("grid levels", levels, "three or more consecutive refine_extra levels, e.g. 0,1,2")
+    d = case.output.peak_field_distance_mm * 1e-3 if distance_m is None else float(distance_m)
+    t0 = time.perf_counter()
+    out = [unit_fields(case, k, d) for k in levels]
+    peaks = tuple(o[0] for o in out)
+    p, ext, gci = richardson(peaks)
+    return PeakFieldStudy(case.geometry.gap_mm, d, levels, tuple(o[2] for o in out), peaks,
+                          tuple(o[1] for o in out), p, ext, gci, time.perf_counter() - t0, case.input_hash())
+
+
+def clear_cache() -> None:
+    _CACHE.clear()
