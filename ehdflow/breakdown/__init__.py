@@ -1,0 +1,19 @@
+"""Breakdown margins: how close each electrode gap runs to dielectric breakdown (docs/breakdown.md).
+
+Front door of the package::
+
+    from ehdflow.breakdown import check_breakdown, build_model, peak_field_study
+"""
+
+from .data import PAPER_FIG6, BreakdownPoint, parse_breakdown_csv, read_breakdown_csv
+from .law import FIT_METHODS, PowerLawFit, fit_breakdown_law, fit_power_law
+from .model import (CRITERIA, DEFAULT_MARGIN, BreakdownModel, build_model, calibrate_field_law,
+                    check_breakdown, paper_model, verdict)
+from .peak import PeakFieldStudy, peak_field_study, richardson
+
+__all__ = [
+    "PAPER_FIG6", "BreakdownPoint", "parse_breakdown_csv", "read_breakdown_csv", "FIT_METHODS",
+    "PowerLawFit", "fit_breakdown_law", "fit_power_law", "CRITERIA", "DEFAULT_MARGIN", "BreakdownModel",
+    "build_model", "calibrate_field_law", "check_breakdown", "paper_model", "verdict", "PeakFieldStudy",
+    "peak_field_study", "richardson",
+]
