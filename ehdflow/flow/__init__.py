@@ -2,11 +2,15 @@
 
 Public API::
 
-    FlowParameters, FlowSolution           # frozen parameter / result containers
-    solve_steady_flow(grid, rho, mu, ...)  # Newton + sparse LU, tight residuals
+    FlowParameters, FlowSolution              # frozen parameter / result containers
+    solve_steady_flow(grid, rho, mu, ...)     # Newton + sparse LU, tight residuals
+    solve_transient_flow(grid, rho, mu, dt, t_end, ...)  # implicit BDF2
+    TransientFlowResult
 """
 
 from .problem import FlowParameters, FlowSolution
 from .steady import solve_steady_flow
+from .transient import TransientFlowResult, solve_transient_flow
 
-__all__ = ["FlowParameters", "FlowSolution", "solve_steady_flow"]
+__all__ = ["FlowParameters", "FlowSolution", "solve_steady_flow", "solve_transient_flow",
+           "TransientFlowResult"]

@@ -1,0 +1,144 @@
+"""Transient incompressible Navier–Stokes: fully implicit BDF2 (second order in time).
+
+Each step solves the coupled momentum/continuity system for the new level by
+Newton's method with sparse LU; the factorisation is reused across Newton
+iterations and time steps while it keeps converging fast (chord iterations),
+and refreshed otherwise. The first step is BDF1 (implicit Euler).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import CaseError, ConvergenceError
+from .discretisation import MACSystem
+from .problem import FlowParameters, FlowSolution, check_inputs, make_solution
+from .steady import lu_factor
+
+__all__ = ["solve_transient_flow", "TransientFlowResult"]
+
+
+@dataclass(frozen=True, eq=False)
+class TransientFlowResult:
+    """Time history of a transient run (SI units).
+
+    times [s], kinetic_energy [J/m] (per unit depth), flow_rate Q' [m²/s] and
+    change [1/s] (max |Δu| / (dt · max|u|) per step) at each stored step;
+    ``final`` is the last state as a FlowSolution; ``steady`` says whether the
+    steady-state criterion stopped the run.
+    """
+
+    times: np.ndarray
+    kinetic_energy: np.ndarray
+    flow_rate: np.ndarray
+    change: np.ndarray
+    final: FlowSolution
+    steps: int
+    factorisations: int
+    steady: bool
+
+
+def _initial_state(system, grid, initial):
+    if initial is None:
+        return np.zeros(system.n_unknowns)
+    if isinstance(initial, FlowSolution):
+        return system.pack(initial.u_faces, initial.v_faces, initial.p)
+    u0, v0 = initial
+    if callable(u0):
+        yc = np.asarray(grid.yc)
+        yfv = np.asarray(grid.yf)
+        X, Y = np.meshgrid(grid.xf, yc, indexing="ij")
+        uf = u0(X, Y)
+        X, Y = np.meshgrid(grid.xc, yfv, indexing="ij")
+        vf = v0(X, Y)
+    else:
+        uf, vf = np.asarray(u0, float), np.asarray(v0, float)
+    if uf.shape != (grid.nx + 1, grid.ny) or vf.shape != (grid.nx, grid.ny + 1):
+        raise CaseError("flow.initial", f"shapes {uf.shape}, {vf.shape}",
+                        f"u on x-faces {(grid.nx + 1, grid.ny)} and v on y-faces {(grid.nx, grid.ny + 1)}")
+    return system.pack(uf, vf)
+
+
+def solve_transient_flow(grid, rho: float, mu: float, dt: float, t_end: float, body_force=None,
+                         solid=None, pressure_gradient: float = 0.0, lid_velocity: float = 0.0,
+                         initial=None, periodic_y: bool = False, face_force=None,
+                         newton_tol: float = 1e-10, max_newton: int = 20,
+                         steady_tol: float | None = None) -> TransientFlowResult:
+    """Integrate incompressible Navier–Stokes from ``initial`` to ``t_end`` with step ``dt`` [s].
+
+    Same physics arguments as :func:`solve_steady_flow`. ``initial`` is None
+    (fluid at rest), a FlowSolution, or (u0, v0) as face arrays ((nx+1, ny),
+    (nx, ny+1)) or callables u0(x, y), v0(x, y) [m/s] evaluated on the faces.
+    ``periodic_y`` makes the box periodic in y as well (no walls; requires
+    ``grid.periodic_x``). Each step's Newton iteration must reduce the residual
+    (relative to the step's initial residual and the forcing) below
+    ``newton_tol`` or ConvergenceError is raised. ``steady_tol`` [1/s] stops the
+    run once max|u^{n+1} - u^n| / (dt max|u|) falls below it.
+    """
+    params = FlowParameters(rho=rho, mu=mu, pressure_gradient=pressure_gradient,
+                            lid_velocity=lid_velocity, periodic_y=periodic_y)
+    if periodic_y and not grid.periodic_x:
+        raise CaseError("flow.periodic_y", True, "only together with grid.periodic_x")
+    if rho <= 0:
+        raise CaseError("flow.rho", rho, "> 0 for a transient run")
+    if not (dt > 0 and t_end > 0 and np.isfinite(dt) and np.isfinite(t_end)):
+        raise CaseError("flow.dt", (dt, t_end), "dt > 0 and t_end > 0 (seconds)")
+    body_force, solid, face_force = check_inputs(grid, params, body_force, solid, face_force)
+    system = MACSystem(grid, solid, lid_velocity=lid_velocity, periodic_y=periodic_y)
+    fu, fv = system.forcing(body_force, face_force, pressure_gradient)
+    nu_, nv_ = system.n_u, system.n_v
+    x = _initial_state(system, grid, initial)
+    x_prev = None
+    n_steps = int(np.ceil(t_end / dt - 1e-9))
+    times, energy, flow, change = [0.0], [system.kinetic_energy(x, rho)], [system.flow_rate(x)], [np.nan]
+    lu, lu_coeff, n_fact = None, None, 0
+    forcing_norm = max(np.max(np.abs(fu), initial=0.0), np.max(np.abs(fv), initial=0.0))
+    steady = False
+    t, h_prev = 0.0, None
+    for step in range(n_steps):
+        t_next = min((step + 1) * dt, t_end)
+        h = t_next - t
+        if x_prev is None:  # BDF1 start
+            c0, rhs_vel = rho / h, rho / h * x[: nu_ + nv_]
+        else:  # variable-step BDF2, w = h / h_prev (w = 1: 3/2, -2, 1/2)
+            w = h / h_prev
+            c0 = (1 + 2 * w) / (1 + w) * rho / h
+            rhs_vel = rho / h * ((1 + w) * x[: nu_ + nv_] - w * w / (1 + w) * x_prev[: nu_ + nv_])
+        xn = x.copy()
+        history = []
+        ref = None
+        for it in range(max_newton + 1):
+            r = system.residual(xn, rho, mu, fu, fv)
+            r[: nu_ + nv_] += c0 * xn[: nu_ + nv_] - rhs_vel
+            rn = system.residual_norm(r, mu)
+            if ref is None:
+                ref = max(rn, forcing_norm, 1e-300)
+            history.append(rn / ref)
+            if history[-1] <= newton_tol:
+                break
+            slow = len(history) >= 2 and history[-1] > 0.1 * history[-2]
+            if lu is None or abs(lu_coeff - c0) > 1e-12 * c0 or slow:
+                lu = lu_factor(system.jacobian(xn, rho, mu, mass_coefficient=c0))
+                lu_coeff = c0
+                n_fact += 1
+            xn = xn - lu.solve(r)
+        else:
+            raise ConvergenceError(f"transient BDF2 Newton at t = {t + h:.6g} s", history, newton_tol,
+                                   make_solution(system, x, params, history, step, time=t))
+        x_prev, x = x, xn
+        t, h_prev = t_next, h
+        du = np.max(np.abs(x[: nu_ + nv_] - x_prev[: nu_ + nv_]), initial=0.0)
+        umax = max(np.max(np.abs(x[: nu_ + nv_]), initial=0.0), 1e-300)
+        times.append(t)
+        energy.append(system.kinetic_energy(x, rho))
+        flow.append(system.flow_rate(x))
+        change.append(du / (h * umax))
+        if steady_tol is not None and change[-1] <= steady_tol:
+            steady = True
+            break
+    final = make_solution(system, x, params, [], len(times) - 1, time=t)
+    return TransientFlowResult(times=np.array(times), kinetic_energy=np.array(energy),
+                               flow_rate=np.array(flow), change=np.array(change), final=final,
+                               steps=len(times) - 1, factorisations=n_fact, steady=steady)
