@@ -51,8 +51,10 @@ def summarize(case: Case, problem, result, voltage: float, wall_time: float) -> 
         "current_balance_A_per_m": float(sum(result.currents.values())),
         "fields": {
             "peak_field_V_m": result.peak_field,
-            "peak_field_definition": f"max |E| on circles of radius {case.output.peak_field_distance_mm:g} mm "
-                                     "around every electrode edge",
+            "peak_field_definition": f"largest mean |E| on a circle of radius {case.output.peak_field_distance_mm:g}"
+                                     " mm around an electrode edge (in the liquid, 0.25 radius clear of walls "
+                                     "and electrode surfaces)",
+            "peak_field_arc_max_V_m": result.peak_field_arc_max,
             "peak_field_location_m": list(result.peak_field_location),
             "midgap_wall_field_V_m": result.midgap_wall_field,
             "mean_field_V_over_G_V_m": voltage / geom.gap,

@@ -25,7 +25,7 @@ from dataclasses import dataclass, replace
 from ..errors import CaseError
 from .data import PAPER_FIG6, PAPER_SOURCE
 from .law import PowerLawFit, fit_breakdown_law, fit_power_law
-from .peak import peak_field_study, unit_fields
+from .peak import DEFAULT_LEVELS, peak_field_study, unit_fields
 
 CRITERIA = {
     "voltage": "margin = V_bd(G)/V with the fitted breakdown-voltage law",
@@ -109,7 +109,7 @@ class BreakdownModel:
 
 
 def calibrate_field_law(points, calibration_case=None, distance_m: float | None = None,
-                        levels=(0, 1, 2), method: str = "failures", confidence: float = 0.95):
+                        levels=DEFAULT_LEVELS, method: str = "failures", confidence: float = 0.95):
     """E_bd(G) fitted to the peak field of the calibration geometry at each observed voltage.
 
     Returns (PowerLawFit in V/m, list of per-point records). The stated
@@ -135,7 +135,7 @@ def calibrate_field_law(points, calibration_case=None, distance_m: float | None 
 
 def build_model(points=PAPER_FIG6, criterion: str = "voltage", method: str = "failures",
                 confidence: float = 0.95, calibration_case=None, distance_m: float | None = None,
-                levels=(0, 1, 2), source: str | None = None, with_field: bool | None = None) -> BreakdownModel:
+                levels=DEFAULT_LEVELS, source: str | None = None, with_field: bool | None = None) -> BreakdownModel:
     """Fit the voltage law (and, for the field criteria or ``with_field``, the field law)."""
     if criterion not in CRITERIA:
         raise CaseError("--criterion", criterion, "one of " + ", ".join(CRITERIA))

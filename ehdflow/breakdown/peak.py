@@ -4,7 +4,7 @@ The field at an electrode edge is singular (REFERENCE.md §4), so the peak
 field is measured as in ``ehdflow.fields.peak_field``: the maximum |E| on
 circles of radius ``output.peak_field_distance_mm`` around every edge, which
 converges under refinement. The study solves the uniform-conductivity Ohmic
-problem at 1 V on nested grids (``refine_extra`` = 0, 1, 2 by default: each
+problem at 1 V on nested grids (``refine_extra`` = 1, 2, 3 by default: each
 level halves every cell), and because that problem is linear in V, the peak
 field at a voltage V is V × the 1 V value: one study per geometry serves every
 voltage. Cases with another charge model or conductivity law are evaluated
@@ -31,6 +31,9 @@ from ..potential import SolverControls, solve_potential
 from ..problem import build_problem
 
 FORMAL_ORDER = 2.0
+#: refine_extra levels of the default study: 0,1,2 is still pre-asymptotic on the
+#: paper's gaps (observed order 0.2-1.0); 1,2,3 gives 1.5-1.6 and a GCI below 0.03 %.
+DEFAULT_LEVELS = (1, 2, 3)
 SAFETY_FACTOR = 1.25
 _CACHE: dict = {}
 
@@ -108,7 +111,7 @@ def unit_fields(case, refine_extra: int = 0, distance_m: float | None = None):
     return _CACHE[key]
 
 
-def peak_field_study(case, levels=(0, 1, 2), distance_m: float | None = None) -> PeakFieldStudy:
+def peak_field_study(case, levels=DEFAULT_LEVELS, distance_m: float | None = None) -> PeakFieldStudy:
     """Three-grid peak-field study of ``case`` (see the module docstring)."""
     levels = tuple(int(k) for k in levels)
     if len(levels) < 3 or any(b - a != 1 for a, b in zip(levels, levels[1:])) or levels[0] < 0:

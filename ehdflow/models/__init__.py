@@ -73,6 +73,7 @@ class ElectricResult:
     peak_field: float
     peak_field_location: tuple
     midgap_wall_field: float
+    peak_field_arc_max: float = float("nan")
     scalars: dict = field(default_factory=dict)
     groups: dict = field(default_factory=dict)
     diagnostics: dict = field(default_factory=dict)

@@ -58,7 +58,7 @@ class Ohmic:
         return ElectricResult(
             phi=sol.phi, Ex=sol.Ex, Ey=sol.Ey, charge=sol.charge, fx=fx, fy=fy, currents=sol.currents,
             peak_field=sol.peak_field, peak_field_location=sol.peak_field_location,
-            midgap_wall_field=sol.midgap_wall_field, scalars=scalars, groups=ohmic_groups(case, voltage),
+            midgap_wall_field=sol.midgap_wall_field, peak_field_arc_max=sol.peak_field_arc_max, scalars=scalars, groups=ohmic_groups(case, voltage),
             diagnostics={"linear_iterations": sol.linear_iterations,
                          "linear_residuals_final": [r[-1] for r in sol.linear_residuals],
                          "nonlinear_history": sol.nonlinear_history, "wall_time_s": sol.wall_time},

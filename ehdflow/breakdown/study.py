@@ -1,0 +1,193 @@
+"""The breakdown-margin study: every case × voltage, maximum safe voltages, the recommended gap."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._version import __version__
+from ..errors import CaseError
+from .model import DEFAULT_MARGIN, BreakdownModel, check_margin, thresholds, verdict
+from .peak import DEFAULT_LEVELS, peak_field_study
+from .pumpcurves import eq8_curve
+
+COLUMNS = {
+    "case": "case name",
+    "gap_mm": "electrode gap G [mm]",
+    "voltage_kV": "emitter voltage V [kV]",
+    "peak_field_V_m": "converged peak field (finest of 3 grids, scaled from 1 V) [V/m]",
+    "peak_field_grid_error_V_m": "grid error of the peak field: GCI (Fs = 1.25) [V/m]",
+    "midgap_field_V_m": "|E| on the wall at mid-gap (finest grid) [V/m]",
+    "mean_field_V_m": "average field V/G [V/m]",
+    "breakdown_voltage_kV": "V_bd(G) from the fitted law [kV]",
+    "breakdown_voltage_lo_kV": "lower end of the V_bd(G) confidence band [kV]",
+    "breakdown_field_V_m": "E_bd(G) from the field calibration [V/m] (empty without one)",
+    "margin_voltage": "V_bd/V",
+    "margin_field": "E_bd/E_peak (empty without a field calibration)",
+    "margin": "the margin of the selected criterion",
+    "verdict": "safe / marginal / fails (thresholds in breakdown.json)",
+}
+
+
+def parse_voltages(spec) -> tuple[float, ...]:
+    """'1:11:1' (first:last:step, last included) or '6,8,10' [kV] → voltages in kV."""
+    text = str(spec).strip()
+    allowed = "FIRST:LAST:STEP (kV, LAST included) or a comma list, all > 0, e.g. 1:11:1 or 6,8,10"
+    try:
+        if ":" in text:
+            a, b, s = (float(x) for x in text.split(":"))
+            if s <= 0 or b < a:
+                raise ValueError
+            n = int(math.floor((b - a) / s + 1e-9)) + 1
+            vals = tuple(round(a + i * s, 10) for i in range(n))
+        else:
+            vals = tuple(float(x) for x in text.split(",") if x.strip())
+    except ValueError:
+        raise CaseError("--voltages-kV", spec, allowed) from None
+    if not vals or any(not (math.isfinite(v) and v > 0) for v in vals) or len(vals) > 10000:
+        raise CaseError("--voltages-kV", spec, allowed)
+    return vals
+
+
+@dataclass(frozen=True)
+class BreakdownStudy:
+    rows: list
+    per_case: list
+    recommendation: dict
+    model: BreakdownModel
+    config: dict
+    studies: list
+    input_hash: str
+    wall_time_s: float
+
+
+def _max_voltage(model: BreakdownModel, gap: float, e_per_volt: float, margin: float) -> dict:
+    """Largest voltage [kV] keeping each margin ≥ ``margin``."""
+    v_volt = model.breakdown_voltage_kV(gap) / margin
+    v_field = model.breakdown_field(gap) / (margin * e_per_volt) / 1e3 if model.field_law else math.nan
+    gov = {"voltage": v_volt, "field": v_field, "both": min(v_volt, v_field)}[model.criterion]
+    return {"voltage": v_volt, "field": v_field, "governing": gov}
+
+
+def run_study(cases, voltages_kV, model: BreakdownModel, margin: float = DEFAULT_MARGIN,
+              target_kV: float = 10.0, pump_curves: dict | None = None, levels=DEFAULT_LEVELS,
+              extra_config: dict | None = None) -> BreakdownStudy:
+    """Margins of every case at every voltage, and the gap recommended for ``target_kV``."""
+    t0 = time.perf_counter()
+    margin = check_margin(margin)
+    if not (isinstance(target_kV, (int, float)) and math.isfinite(target_kV) and target_kV > 0):
+        raise CaseError("--target-kV", target_kV, "a voltage > 0 kV")
+    cases = list(cases)
+    if not cases:
+        raise CaseError("CASES", "(none)", "at least one case file")
+    gaps = sorted({c.geometry.gap_mm for c in cases})
+    curves = dict(pump_curves or {})
+    for g in curves:
+        if not any(math.isclose(g, x, rel_tol=1e-9) for x in gaps):
+            raise CaseError("--pump-curves gap_mm", g, "one of the cases' gaps: " + ", ".join(f"{x:g}" for x in gaps),
+                            "unknown gap")
+    rows, per_case, studies = [], [], []
+    for case in cases:
+        gap = case.geometry.gap_mm
+        st = peak_field_study(case, levels, model.field_distance_m)
+        studies.append(st)
+        e1, err1, mid1 = st.fine_per_volt, st.grid_error_per_volt, st.midgap_fine_per_volt
+        vbd = model.breakdown_voltage_kV(gap)
+        vbd_lo = float(model.voltage_law.band(gap)[0])
+        ebd = model.breakdown_field(gap)
+        for v in voltages_kV:
+            V = v * 1e3
+            m = model.margins(gap, v, e1 * V)
+            rows.append({"case": case.case.name, "gap_mm": gap, "voltage_kV": v, "peak_field_V_m": e1 * V,
+                         "peak_field_grid_error_V_m": err1 * V, "midgap_field_V_m": mid1 * V,
+                         "mean_field_V_m": V / (gap * 1e-3), "breakdown_voltage_kV": vbd,
+                         "breakdown_voltage_lo_kV": vbd_lo, "breakdown_field_V_m": ebd,
+                         "margin_voltage": m["margin_voltage"], "margin_field": m["margin_field"],
+                         "margin": m["margin"], "verdict": verdict(m["margin"], margin)})
+        curve = next((c for g, c in curves.items() if math.isclose(g, gap, rel_tol=1e-9)), None) or eq8_curve(gap)
+        vsafe = _max_voltage(model, gap, e1, margin)
+        vfail = _max_voltage(model, gap, e1, 1.0)
+        v_use = min(vsafe["governing"], curve.v_max_kV)
+        mt = model.margins(gap, target_kV, e1 * target_kV * 1e3)
+        per_case.append({
+            "case": case.case.name, "source": case.source, "gap_mm": gap, "input_hash": case.input_hash(),
+            "peak_field_per_volt": e1, "peak_field_study": st.summary(),
+            "breakdown_voltage_kV": vbd, "max_safe_voltage_kV": vsafe, "breakdown_onset_kV": vfail,
+            "margin_at_target": mt["margin"], "margins_at_target": mt,
+            "verdict_at_target": verdict(mt["margin"], margin),
+            "pump_curve": curve.source, "pump_curve_fallback": curve.is_fallback,
+            "pressure_at_target_Pa": curve.pressure(target_kV),
+            "pressure_at_max_safe_Pa": curve.pressure(v_use) if v_use > 0 else math.nan,
+            "pressure_voltage_kV": v_use, "pressure_clipped_to_curve": v_use < vsafe["governing"],
+            "extrapolated": not model.voltage_law.in_range(gap)})
+    rec = recommend(per_case, model, margin, target_kV)
+    config = {"cases": [{"source": c.source, "name": c.case.name, "input_hash": c.input_hash(),
+                         "config": c.to_dict()} for c in cases],
+              "voltages_kV": list(voltages_kV), "required_margin": margin, "target_kV": target_kV,
+              "criterion": model.criterion, "fit_method": model.voltage_law.method,
+              "confidence": model.voltage_law.confidence, "data_source": model.data_source,
+              "data_points": [{"gap_mm": g, "value_kV": y, "censored": c} for g, y, c in
+                              zip(model.voltage_law.x, model.voltage_law.y, model.voltage_law.censored)],
+              "grid_levels": list(levels),
+              "peak_field_distance_mm": [st.distance_m * 1e3 for st in studies],
+              "pump_curves": sorted({p["pump_curve"] for p in per_case})}
+    config.update(extra_config or {})
+    blob = json.dumps({"config": config, "version": __version__}, sort_keys=True, default=str)
+    return BreakdownStudy(rows, per_case, rec, model, config, studies,
+                          hashlib.sha256(blob.encode()).hexdigest(), time.perf_counter() - t0)
+
+
+def recommend(per_case: list, model: BreakdownModel, margin: float, target_kV: float) -> dict:
+    """The gap to use at ``target_kV`` with the required ``margin``, and why.
+
+    Among the cases whose margin at the target meets the requirement, the one
+    with the highest pressure at the target when every candidate has a measured
+    pump curve, else the narrowest (narrower gaps pump more at the same voltage,
+    the paper's trade-off). If none meets it, the case with the largest margin
+    provided it does not fail (flagged 'marginal'); if all fail, none.
+    """
+    needed = float(model.voltage_law.inverse(margin * target_kV))
+    out = {"target_kV": target_kV, "required_margin": margin, "criterion": model.criterion,
+           "gap_needed_by_voltage_law_mm": needed,
+           "gap_needed_extrapolated": not model.voltage_law.in_range(needed)}
+    safe = [p for p in per_case if p["margin_at_target"] >= margin]
+    ok = [p for p in per_case if p["margin_at_target"] >= 1.0]
+    table = ", ".join(f"{p['gap_mm']:g} mm: {p['margin_at_target']:.2f}" for p in per_case)
+    if safe:
+        measured = all(not p["pump_curve_fallback"] for p in safe)
+        if measured:
+            pick = max(safe, key=lambda p: (p["pressure_at_target_Pa"], -p["gap_mm"]))
+            how = "the highest pressure at the target among them (measured pump curves)"
+        else:
+            pick = min(safe, key=lambda p: p["gap_mm"])
+            how = "the narrowest of them, since narrower gaps pump more at the same voltage"
+        status = "safe"
+        why = (f"{len(safe)} of {len(per_case)} gaps meet margin {margin:g} at {target_kV:g} kV "
+               f"({table}); chose {how}")
+    elif ok:
+        pick = max(ok, key=lambda p: p["margin_at_target"])
+        status = "marginal"
+        why = (f"no gap meets margin {margin:g} at {target_kV:g} kV ({table}); {pick['gap_mm']:g} mm has the "
+               f"largest margin and does not break down. A gap of about {needed:.2g} mm would meet the margin "
+               "by the fitted law" + (" (extrapolated beyond the data)" if out["gap_needed_extrapolated"] else ""))
+    else:
+        pick, status = None, "none"
+        why = (f"every gap breaks down at {target_kV:g} kV ({table}); a gap of about {needed:.2g} mm would be "
+               f"needed for margin {margin:g} by the fitted law, or lower the voltage")
+    out.update({"status": status, "reason": why,
+                "gap_mm": None if pick is None else pick["gap_mm"],
+                "case": None if pick is None else pick["case"],
+                "margin": None if pick is None else pick["margin_at_target"]})
+    return out
+
+
+def breakdown_thresholds(margin: float) -> dict:
+    return thresholds(margin)
+
+
+_ = np
