@@ -6,11 +6,14 @@ Public API::
     solve_steady_flow(grid, rho, mu, ...)     # Newton + sparse LU, tight residuals
     solve_transient_flow(grid, rho, mu, dt, t_end, ...)  # implicit BDF2
     TransientFlowResult
+    pair_characteristic(grid, rho, mu, body_force, solid, depth=8e-3)  # Q0, dp0, dp(Q)
+    PairCharacteristic
 """
 
 from .problem import FlowParameters, FlowSolution
 from .steady import solve_steady_flow
+from .characteristic import PairCharacteristic, pair_characteristic
 from .transient import TransientFlowResult, solve_transient_flow
 
 __all__ = ["FlowParameters", "FlowSolution", "solve_steady_flow", "solve_transient_flow",
-           "TransientFlowResult"]
+           "TransientFlowResult", "pair_characteristic", "PairCharacteristic"]
