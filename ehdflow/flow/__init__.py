@@ -8,12 +8,15 @@ Public API::
     TransientFlowResult
     pair_characteristic(grid, rho, mu, body_force, solid, depth=8e-3)  # Q0, dp0, dp(Q)
     PairCharacteristic
+    write_flow_fields(path, grid, solution), plot_flow(path, grid, solution)
 """
 
 from .problem import FlowParameters, FlowSolution
 from .steady import solve_steady_flow
 from .characteristic import PairCharacteristic, pair_characteristic
+from .output import plot_flow, write_flow_fields
 from .transient import TransientFlowResult, solve_transient_flow
 
 __all__ = ["FlowParameters", "FlowSolution", "solve_steady_flow", "solve_transient_flow",
-           "TransientFlowResult", "pair_characteristic", "PairCharacteristic"]
+           "TransientFlowResult", "pair_characteristic", "PairCharacteristic",
+           "write_flow_fields", "plot_flow"]

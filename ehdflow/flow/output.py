@@ -1,0 +1,89 @@
+"""Flow-field output: VTU (meshio) and a PNG of speed with streamlines, written atomically."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..atomic import atomic_path
+
+__all__ = ["write_flow_fields", "plot_flow"]
+
+
+def write_flow_fields(path, grid, solution, png: bool = True) -> list[Path]:
+    """Write ``solution`` on ``grid`` to ``path`` (.vtu) and, if ``png``, ``path`` with suffix .png.
+
+    VTU: the cells as quads (points at the face corners, z = 0), cell data
+    ``u``, ``v`` [m/s] (averaged to cell centres), ``p`` [Pa] (periodic part,
+    NaN in solids), ``speed`` [m/s], ``solid`` (0/1) and ``velocity`` (3-vector).
+    Returns the written paths.
+    """
+    import meshio
+
+    path = Path(path)
+    if path.suffix.lower() != ".vtu":
+        path = path.with_suffix(".vtu")
+    nx, ny = grid.shape
+    X, Y = np.meshgrid(grid.xf, grid.yf, indexing="ij")
+    points = np.column_stack([X.ravel(), Y.ravel(), np.zeros(X.size)])
+    pid = np.arange((nx + 1) * (ny + 1)).reshape(nx + 1, ny + 1)
+    quads = np.column_stack([pid[:-1, :-1].ravel(), pid[1:, :-1].ravel(),
+                             pid[1:, 1:].ravel(), pid[:-1, 1:].ravel()])
+    solid = np.zeros(grid.shape) if solution.solid is None else solution.solid.astype(float)
+    u, v = solution.u_cells.ravel(), solution.v_cells.ravel()
+    data = {
+        "u": [u], "v": [v], "p": [solution.p.ravel()], "speed": [np.hypot(u, v)],
+        "solid": [solid.ravel()], "velocity": [np.column_stack([u, v, np.zeros_like(u)])],
+    }
+    mesh = meshio.Mesh(points, [("quad", quads)], cell_data=data)
+    with atomic_path(path) as tmp:
+        meshio.write(tmp, mesh, file_format="vtu")
+    out = [path]
+    if png:
+        out.append(plot_flow(path.with_suffix(".png"), grid, solution))
+    return out
+
+
+def plot_flow(path, grid, solution, title: str | None = None, density: float = 1.2) -> Path:
+    """PNG of the velocity magnitude with streamlines (Agg backend); solids drawn grey."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from scipy.interpolate import RegularGridInterpolator
+
+    path = Path(path)
+    speed = solution.speed.copy()
+    solid = solution.solid
+    if solid is not None:
+        speed = np.ma.masked_array(speed, solid)
+    aspect = grid.height / grid.length
+    fig, ax = plt.subplots(figsize=(8, max(2.5, min(8, 8 * aspect + 1))))
+    m = ax.pcolormesh(grid.xf, grid.yf, speed.T, shading="flat", cmap="viridis")
+    fig.colorbar(m, ax=ax, label="|u| [m/s]")
+    # streamplot needs an evenly spaced grid: resample the cell-centred velocity
+    nxs = min(200, 2 * grid.nx)
+    nys = max(8, min(200, int(nxs * aspect)))
+    xs = np.linspace(grid.xc[0], grid.xc[-1], nxs)
+    ys = np.linspace(grid.yc[0], grid.yc[-1], nys)
+    XS, YS = np.meshgrid(xs, ys, indexing="ij")
+    pts = np.column_stack([XS.ravel(), YS.ravel()])
+    us = RegularGridInterpolator((grid.xc, grid.yc), solution.u_cells)(pts).reshape(nxs, nys)
+    vs = RegularGridInterpolator((grid.xc, grid.yc), solution.v_cells)(pts).reshape(nxs, nys)
+    if np.any(np.hypot(us, vs) > 0):
+        ax.streamplot(xs, ys, us.T, vs.T, color="white", linewidth=0.6, density=density, arrowsize=0.6)
+    if solid is not None:
+        ax.pcolormesh(grid.xf, grid.yf, np.ma.masked_array(np.ones(grid.shape), ~solid).T,
+                      shading="flat", cmap="Greys", vmin=0, vmax=1.5)
+    ax.set_xlim(grid.xf[0], grid.xf[-1])
+    ax.set_ylim(grid.yf[0], grid.yf[-1])
+    ax.set_aspect("equal" if 0.05 < aspect < 20 else "auto")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(title or f"velocity magnitude, Q' = {solution.flow_rate:.3e} m²/s")
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=120)
+    plt.close(fig)
+    return path
