@@ -60,6 +60,15 @@ def thresholds(required: float) -> dict:
             "safe": f"margin >= {required:g}", "required_margin": required}
 
 
+def with_gap(case, gap_mm: float, name: str | None = None):
+    """``case`` with another gap. ``geometry.file`` is cleared (its keys are already merged in):
+    ``Case.replace`` would resolve that relative path against the working directory."""
+    changes = {"gap_mm": float(gap_mm), "file": ""}
+    if name is not None:
+        changes["name"] = name
+    return case.replace("geometry", **changes)
+
+
 def default_calibration_case():
     """The paper pump (every case default; REFERENCE.md §1) on which the field criterion is calibrated."""
     from ..case import case_from_dict
@@ -118,7 +127,7 @@ def calibrate_field_law(points, calibration_case=None, distance_m: float | None 
     base = calibration_case or default_calibration_case()
     records, E, U = [], [], []
     for p in points:
-        study = peak_field_study(base.replace("geometry", gap_mm=p.gap_mm), levels, distance_m)
+        study = peak_field_study(with_gap(base, p.gap_mm), levels, distance_m)
         e1 = study.fine_per_volt
         e = e1 * p.voltage_kV * 1e3
         u = None if p.uncertainty_kV is None else math.hypot(e1 * p.uncertainty_kV * 1e3,

@@ -95,10 +95,22 @@ def richardson(values, ratio: float = 2.0, formal_order: float = FORMAL_ORDER,
     return (p, ext, safety * abs(d21) / (ratio ** p_used - 1.0))
 
 
+def field_hash(case) -> str:
+    """Hash of what the 1 V field depends on (labels, charge model and voltage left out)."""
+    import hashlib
+    import json
+
+    cfg = case.to_dict()
+    for k in ("case", "charge", "electric"):
+        cfg.pop(k, None)
+    cfg["geometry"] = {k: v for k, v in cfg["geometry"].items() if k not in ("name", "file")}
+    return hashlib.sha256(json.dumps(cfg, sort_keys=True, default=str).encode()).hexdigest()
+
+
 def unit_fields(case, refine_extra: int = 0, distance_m: float | None = None):
-    """(peak, mid-gap wall) field [V/m] at 1 V on one grid, cached by the case's input hash."""
+    """(peak, mid-gap wall) field [V/m] at 1 V on one grid, cached by ``field_hash(case)``."""
     d = case.output.peak_field_distance_mm * 1e-3 if distance_m is None else float(distance_m)
-    key = (case.input_hash(), int(refine_extra), d)
+    key = (field_hash(case), int(refine_extra), d)
     if key not in _CACHE:
         problem = build_problem(case, refine_extra=refine_extra)
         sol = solve_potential(problem, 1.0, case.liquid.conductivity_S_m, case.liquid.permittivity_rel,

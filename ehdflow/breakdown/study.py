@@ -179,6 +179,18 @@ def recommend(per_case: list, model: BreakdownModel, margin: float, target_kV: f
         pick, status = None, "none"
         why = (f"every gap breaks down at {target_kV:g} kV ({table}); a gap of about {needed:.2g} mm would be "
                f"needed for margin {margin:g} by the fitted law, or lower the voltage")
+    if pick is not None:
+        obs = [(g, y, c) for g, y, c in zip(model.voltage_law.x, model.voltage_law.y, model.voltage_law.censored)
+               if math.isclose(g, pick["gap_mm"], rel_tol=1e-9)]
+        for g, y, c in obs:
+            if c and y >= target_kV:
+                why += f"; the data show {g:g} mm withstanding {y:g} kV"
+            elif not c:
+                why += f"; the data show {g:g} mm breaking down at {y:g} kV"
+        narrower = [(g, y) for g, y, c in zip(model.voltage_law.x, model.voltage_law.y, model.voltage_law.censored)
+                    if not c and g < pick["gap_mm"] and y <= target_kV * 1.0001]
+        if narrower:
+            why += " while " + ", ".join(f"{g:g} mm broke down at {y:g} kV" for g, y in narrower)
     out.update({"status": status, "reason": why,
                 "gap_mm": None if pick is None else pick["gap_mm"],
                 "case": None if pick is None else pick["case"],
