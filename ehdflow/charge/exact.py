@@ -32,8 +32,8 @@ def current_factor(C: float) -> float:
         e0 = j / C
         return (e0 * e0 + 2.0 * j) ** 1.5 - e0 ** 3 - 3.0 * j
 
-    # g(j) > 0 for small j (weak injection: j ≈ C) and < 0 at 9/8
-    return float(brentq(g, 1e-14 * min(C, 1.0), 9.0 / 8.0, xtol=1e-15, rtol=1e-15, maxiter=500))
+    # g < 0 for j -> 0 ((2j)^{3/2} < 3j) and g > 0 at j = C and at j = 9/8: one root below both
+    return float(brentq(g, 1e-14 * min(C, 1.0), min(C, 9.0 / 8.0), xtol=1e-16, rtol=1e-15, maxiter=500))
 
 
 @dataclass(frozen=True)

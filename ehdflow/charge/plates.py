@@ -13,7 +13,6 @@ import numpy as np
 
 from ..geometry import COLLECTOR, EMITTER, GridTags
 from ..grid import StructuredGrid
-from ..problem import PairProblem
 
 
 @dataclass(frozen=True)
@@ -30,8 +29,9 @@ class PlateGeometry:
         return self.height
 
 
-def plate_problem(ny: int, d: float = 1e-3, nx: int = 3, yf=None) -> PairProblem:
-    """Plates d apart [m] on ``ny`` uniform cells (or faces ``yf``), ``nx`` periodic columns."""
+def plate_problem(ny: int, d: float = 1e-3, nx: int = 3, yf=None):
+    """A PairProblem: plates d apart [m] on ``ny`` uniform cells (or faces ``yf``), ``nx`` periodic columns."""
+    from ..problem import PairProblem  # late: ehdflow.case imports this package
     width = d / 10.0
     if yf is None:
         grid = StructuredGrid.uniform(nx, ny, width, d, periodic_x=True)

@@ -33,9 +33,11 @@ def bernoulli(x):
     800.0
     >>> float(bernoulli(np.array([800.0]))[0])         # x e^-x underflows to 0
     0.0
-    >>> abs(float(bernoulli(np.array([40.0]))[0]) / (40.0 * np.exp(-40.0)) - 1) < 1e-15
+    >>> bool(abs(float(bernoulli(np.array([40.0]))[0]) / (40.0 * np.exp(-40.0)) - 1) < 1e-15)
     True
-    >>> abs(float(bernoulli(np.array([1e-3]))[0]) - (1 - 5e-4 + 1e-6 / 12)) < 1e-16
+    >>> bool(abs(float(bernoulli(np.array([1e-3]))[0]) - 0.99950008333333194) < 2e-16)  # 50-digit value
+    True
+    >>> bool(abs(float(bernoulli(np.array([30.0]))[0]) - 2.8072868906523151e-12) < 1e-27)
     True
     """
     x = np.asarray(x, dtype=float)
@@ -61,7 +63,7 @@ def bernoulli_prime(x):
     -1.0
     >>> float(bernoulli_prime(np.array([800.0]))[0])
     -0.0
-    >>> abs(float(bernoulli_prime(np.array([40.0]))[0]) / (-39.0 * np.exp(-40.0)) - 1) < 1e-12
+    >>> bool(abs(float(bernoulli_prime(np.array([40.0]))[0]) / (-39.0 * np.exp(-40.0)) - 1) < 1e-12)
     True
     """
     x = np.asarray(x, dtype=float)
