@@ -73,7 +73,8 @@ def solve_transient_flow(grid, rho: float, mu: float, dt: float, t_end: float, b
     (nx, ny+1)) or callables u0(x, y), v0(x, y) [m/s] evaluated on the faces.
     ``periodic_y`` makes the box periodic in y as well (no walls; requires
     ``grid.periodic_x``). Each step's Newton iteration must reduce the residual
-    (relative to the step's initial residual and the forcing) below
+    (relative to the largest of the step's initial residual, the forcing and
+    rho max|u| / dt) below
     ``newton_tol`` or ConvergenceError is raised. ``steady_tol`` [1/s] stops the
     run once max|u^{n+1} - u^n| / (dt max|u|) falls below it.
     """
@@ -94,7 +95,8 @@ def solve_transient_flow(grid, rho: float, mu: float, dt: float, t_end: float, b
     n_steps = int(np.ceil(t_end / dt - 1e-9))
     times, energy, flow, change = [0.0], [system.kinetic_energy(x, rho)], [system.flow_rate(x)], [np.nan]
     lu, lu_coeff, n_fact = None, None, 0
-    forcing_norm = max(np.max(np.abs(fu), initial=0.0), np.max(np.abs(fv), initial=0.0))
+    # forcing scale: steady residual of the fluid at rest (body force, G, moving lid)
+    forcing_norm = system.residual_norm(system.residual(np.zeros(system.n_unknowns), rho, mu, fu, fv), mu)
     steady = False
     t, h_prev = 0.0, None
     for step in range(n_steps):
@@ -113,8 +115,9 @@ def solve_transient_flow(grid, rho: float, mu: float, dt: float, t_end: float, b
             r = system.residual(xn, rho, mu, fu, fv)
             r[: nu_ + nv_] += c0 * xn[: nu_ + nv_] - rhs_vel
             rn = system.residual_norm(r, mu)
-            if ref is None:
-                ref = max(rn, forcing_norm, 1e-300)
+            if ref is None:  # relative to the step's first residual, the forcing and rho |u| / dt
+                inertia = c0 * np.max(np.abs(xn[: nu_ + nv_]), initial=0.0)
+                ref = max(rn, forcing_norm, inertia, 1e-300)
             history.append(rn / ref)
             if history[-1] <= newton_tol:
                 break
