@@ -18,7 +18,7 @@ def _case(gap):
 
 def test_richardson_recovers_a_known_order():
     f = lambda h: 3.0 + 0.7 * h ** 1.5  # noqa: E731
-    p, ext, gci = richardson([f(0.4), f(0.2), f(0.1)])
+    p, ext, gci = richardson([f(0.4), f(0.2), f(0.1)], order_cap=2.0)
     assert p == pytest.approx(1.5, rel=1e-12)
     assert ext == pytest.approx(3.0, rel=1e-12)
     assert abs(f(0.1) - 3.0) <= gci  # the GCI bounds the true error (safety factor 1.25)
@@ -43,7 +43,7 @@ def test_peak_field_converges(studies, gap):
     the formal 2; observed on 1,2,3 extra refinements: 1.5-1.6.
     """
     s = studies[gap]
-    assert 1.0 < s.observed_order < 2.5, s.summary()
+    assert 1.0 < s.observed_order < 2.5, s.summary()  # measured 1.5-1.6
     assert s.relative_grid_error < 5e-3, s.summary()
     assert abs(s.extrapolated_per_volt - s.fine_per_volt) <= s.grid_error_per_volt
 
@@ -60,6 +60,10 @@ def test_peak_field_physics(studies):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("gap", GAPS)
-def test_peak_field_converges_finer(gap):
-    s = peak_field_study(_case(gap), levels=(2, 3, 4))
-    assert 1.0 < s.observed_order < 2.5 and s.relative_grid_error < 1e-3
+def test_grid_error_bounds_the_next_refinement(studies, gap):
+    """The default (1,2,3) study's GCI band contains the level-4 value and the (2,3,4) Richardson value."""
+    s = studies[gap]
+    fine = peak_field_study(_case(gap), levels=(2, 3, 4))
+    assert 0.8 < fine.observed_order < 2.5 and fine.relative_grid_error < 1e-3, fine.summary()
+    for v in (fine.fine_per_volt, fine.extrapolated_per_volt):
+        assert abs(v - s.fine_per_volt) <= s.grid_error_per_volt, (v, s.summary())

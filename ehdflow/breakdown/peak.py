@@ -13,8 +13,8 @@ with this space-charge-free field (the report says so).
 Grid error: observed order p = ln((f₃ − f₂)/(f₂ − f₁))/ln 2 (f₁ finest),
 Richardson value f₁ + (f₁ − f₂)/(2^p − 1), and Roache's grid convergence
 index on the finest grid, GCI = 1.25·|f₁ − f₂|/(2^p − 1), with p capped at
-the formal order 2 (a higher observed order would shrink the error bar
-without justification). If the three values do not converge monotonically
+``ORDER_CAP`` = 1 (see there: the observed order drifts down towards 1 on
+finer grids, and a higher p would shrink the error bar without justification). If the three values do not converge monotonically
 the error is 3·max|Δf| and p is NaN.
 """
 
@@ -30,7 +30,12 @@ from ..errors import CaseError
 from ..potential import SolverControls, solve_potential
 from ..problem import build_problem
 
-FORMAL_ORDER = 2.0
+#: The GCI uses min(p, ORDER_CAP). The scheme is formally second order, but the
+#: arcs meet the r^-1/3 corner field and the observed order falls from 1.5-1.6
+#: (levels 1,2,3) to 1.0-1.2 (levels 2,3,4) on the paper's gaps, so a cap of 1
+#: keeps the error bar honest (tests/test_breakdown_peak.py checks that the
+#: 1,2,3 band contains the level-4 value).
+ORDER_CAP = 1.0
 #: refine_extra levels of the default study: 0,1,2 is still pre-asymptotic on the
 #: paper's gaps (observed order 0.2-1.0); 1,2,3 gives 1.5-1.6 and a GCI below 0.03 %.
 DEFAULT_LEVELS = (1, 2, 3)
@@ -78,7 +83,7 @@ class PeakFieldStudy:
                 "wall_time_s": self.wall_time_s}
 
 
-def richardson(values, ratio: float = 2.0, formal_order: float = FORMAL_ORDER,
+def richardson(values, ratio: float = 2.0, order_cap: float = ORDER_CAP,
                safety: float = SAFETY_FACTOR) -> tuple[float, float, float]:
     """(observed order, extrapolated value, GCI of the finest value) from coarse→fine ``values``."""
     f3, f2, f1 = (float(v) for v in values[-3:])
@@ -91,7 +96,7 @@ def richardson(values, ratio: float = 2.0, formal_order: float = FORMAL_ORDER,
     if p <= 0.0:
         return (p, f1, 3.0 * max(abs(d21), abs(d32)))
     ext = f1 + d21 / (ratio ** p - 1.0)
-    p_used = min(p, formal_order)
+    p_used = min(p, order_cap)
     return (p, ext, safety * abs(d21) / (ratio ** p_used - 1.0))
 
 
