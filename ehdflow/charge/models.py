@@ -197,6 +197,7 @@ class BipolarConduction(_SpaceChargeModel):
                                                                                D * ch.mobility_ratio)],
                             problem.geometry.gap, source=source, backend=case.solver.backend)
         sysm.p_eq = p_eq
+        sysm.time_scale = eps / liq.conductivity_S_m
         return sysm
 
     def configure(self, sysm, problem, case, voltage):

@@ -29,10 +29,10 @@ class PlateGeometry:
         return self.height
 
 
-def plate_problem(ny: int, d: float = 1e-3, nx: int = 3, yf=None):
+def plate_problem(ny: int, d: float = 1e-3, nx: int = 3, yf=None, width: float | None = None):
     """A PairProblem: plates d apart [m] on ``ny`` uniform cells (or faces ``yf``), ``nx`` periodic columns."""
     from ..problem import PairProblem  # late: ehdflow.case imports this package
-    width = d / 10.0
+    width = d / 10.0 if width is None else width
     if yf is None:
         grid = StructuredGrid.uniform(nx, ny, width, d, periodic_x=True)
     else:

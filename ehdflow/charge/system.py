@@ -106,7 +106,10 @@ class ChargeSystem:
         return self.eps * abs(voltage) / self.length ** 2
 
     def transit_time(self, voltage: float) -> float:
-        return self.length ** 2 / (max(s.mobility for s in self.species) * abs(voltage))
+        """Time scale of the residual and the pseudo-time: ion transit d²/(K V), or a shorter
+        ``self.time_scale`` (e.g. the charge relaxation time ε/σ of a conduction model)."""
+        t = self.length ** 2 / (max(s.mobility for s in self.species) * abs(voltage))
+        return min(t, getattr(self, "time_scale", np.inf))
 
     # ---- residual and Jacobian ----------------------------------------
     def evaluate(self, x, voltage, un=None, dt=None, q_old=None, jacobian=True):
@@ -153,7 +156,7 @@ class ChargeSystem:
             if self.source is not None:
                 Rq = Rq - self.area * S[s]
                 for t in range(len(self.species)):
-                    rows.append(fr)
+                    rows.append(off + fr)
                     cols.append((t + 1) * n + fr)
                     vals.append(-self.area[fr] * dS[s][t][fr])
             if dt is not None:
@@ -232,7 +235,7 @@ class ChargeSystem:
             xn[n:] = np.maximum(xn[n:], 0.0)
             Rn, Jn = self.evaluate(xn, voltage, un)
             rn = float(np.max(np.abs(self.scaled(Rn, voltage))))
-            if not np.isfinite(rn) or (rn > 10.0 * r and rn > 1e-6):
+            if not np.isfinite(rn) or (rn > 1e3 * r and rn > 1e-6):
                 dtau *= 0.1                       # too bold: retreat in pseudo-time
                 info.residuals.append(rn)
                 info.steps.append(np.inf)
@@ -249,7 +252,7 @@ class ChargeSystem:
             if step <= tol and not pseudo:
                 info.wall_time = time.perf_counter() - t0
                 return x, info
-            dtau = dtau * min(100.0, max(2.0, r / max(rn, 1e-300)))
+            dtau = dtau * min(100.0, max(0.5, r / max(rn, 1e-300)))
             if rn < 1e-3:
                 dtau = max(dtau, 1e13 * tt)        # close: pure Newton
             r = rn
