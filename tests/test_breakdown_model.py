@@ -57,3 +57,16 @@ def test_quick_check_rejects_bad_input(base):
         check_breakdown(base, 5e3, margin=0)
     with pytest.raises(CaseError, match="voltage"):
         check_breakdown(base, -5.0)
+
+
+def test_field_check_is_one_grid_and_fast(base):
+    """The field criterion in the quick check: calibration and check on one grid, < 5 s cold."""
+    from ehdflow.breakdown.peak import clear_cache
+
+    clear_cache()
+    t = time.perf_counter()
+    v08 = check_breakdown(base.replace("geometry", gap_mm=0.9), 10e3, criterion="field", margin=1.0)
+    v12 = check_breakdown(base, 10e3, criterion="field", margin=1.0)
+    assert time.perf_counter() - t < 5.0
+    assert v08[0] == "fails" and v12[0] == "safe"  # 0.9 mm broke down at 10 kV, 1.2 mm withstood it
+    assert abs(v08[1] - 1.0) < 0.1

@@ -127,14 +127,17 @@ def calibrate_field_law(points, calibration_case=None, distance_m: float | None 
     base = calibration_case or default_calibration_case()
     records, E, U = [], [], []
     for p in points:
-        study = peak_field_study(with_gap(base, p.gap_mm), levels, distance_m)
-        e1 = study.fine_per_volt
+        if len(tuple(levels)) == 1:  # one grid (quick checks): no grid error
+            e1, err, order = unit_fields(with_gap(base, p.gap_mm), tuple(levels)[0], distance_m)[0], 0.0, math.nan
+        else:
+            study = peak_field_study(with_gap(base, p.gap_mm), levels, distance_m)
+            e1, err, order = study.fine_per_volt, study.grid_error_per_volt, study.observed_order
         e = e1 * p.voltage_kV * 1e3
         u = None if p.uncertainty_kV is None else math.hypot(e1 * p.uncertainty_kV * 1e3,
-                                                           study.grid_error_per_volt * p.voltage_kV * 1e3)
+                                                           err * p.voltage_kV * 1e3)
         records.append({"gap_mm": p.gap_mm, "voltage_kV": p.voltage_kV, "censored": p.censored,
-                        "peak_field_V_m": e, "observed_order": study.observed_order,
-                        "gci_relative": study.relative_grid_error})
+                        "peak_field_V_m": e, "observed_order": order, "gci_relative": err / e1,
+                        "grid_levels": list(levels)})
         E.append(e)
         U.append(u)
     fit = fit_power_law([p.gap_mm for p in points], E, [p.censored for p in points], U, method, confidence,
@@ -164,11 +167,14 @@ def build_model(points=PAPER_FIG6, criterion: str = "voltage", method: str = "fa
 _DEFAULT_MODELS: dict = {}
 
 
-def paper_model(criterion: str = "voltage") -> BreakdownModel:
-    """The model fitted to the paper's Fig. 6 (cached; the field law is calibrated on first use)."""
-    if criterion not in _DEFAULT_MODELS:
-        _DEFAULT_MODELS[criterion] = build_model(PAPER_FIG6, criterion)
-    return _DEFAULT_MODELS[criterion]
+def paper_model(criterion: str = "voltage", levels=(0,)) -> BreakdownModel:
+    """The model fitted to the paper's Fig. 6 (cached). The field law is calibrated on first
+    use, by default on one grid (level 0, 4 solves, well under a second), matching the one-grid
+    peak field ``check_breakdown`` uses; pass ``levels=DEFAULT_LEVELS`` for the converged one."""
+    key = (criterion, tuple(levels))
+    if key not in _DEFAULT_MODELS:
+        _DEFAULT_MODELS[key] = build_model(PAPER_FIG6, criterion, levels=levels)
+    return _DEFAULT_MODELS[key]
 
 
 def check_breakdown(case, voltage: float, *, margin: float = DEFAULT_MARGIN, model: BreakdownModel | None = None,
