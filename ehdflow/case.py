@@ -1,7 +1,7 @@
 """Case files: TOML in, frozen dataclasses out.
 
 A case file has the sections ``[case] [geometry] [liquid] [electric]
-[charge] [grid] [solver] [output]`` (every key optional; defaults are the paper's pump in
+[charge] [flow] [grid] [solver] [output]`` (every key optional; defaults are the paper's pump in
 HFE-7300). ``geometry.file`` names a geometry TOML in ``geometries/`` whose
 ``[geometry]`` table is the base the case's own keys override. ``--set
 section.key=value`` overrides are applied last, with the same checks.
@@ -20,6 +20,7 @@ from pathlib import Path
 from ._version import __version__
 from .errors import CaseError
 from .charge.section import ChargeSection
+from .flow_section import FlowSection
 from .geometry import GeometrySection
 from .schema import build_section, meta, parse_override, section_dict
 
@@ -103,6 +104,7 @@ SECTIONS = {
     "liquid": LiquidSection,
     "electric": ElectricSection,
     "charge": ChargeSection,
+    "flow": FlowSection,
     "grid": GridSection,
     "solver": SolverSection,
     "output": OutputSection,
@@ -118,6 +120,7 @@ class Case:
     liquid: LiquidSection
     electric: ElectricSection
     charge: ChargeSection
+    flow: FlowSection
     grid: GridSection
     solver: SolverSection
     output: OutputSection
@@ -136,7 +139,8 @@ class Case:
         """A copy with some keys of one section changed (checked like --set)."""
         raw = self.to_dict()
         raw[section].update(changes)
-        return case_from_dict(raw, source=self.source)
+        base = Path(self.source).resolve().parent if self.source else None
+        return case_from_dict(raw, source=self.source, base_dir=base)
 
 
 def _read_toml(path: Path) -> dict:

@@ -26,7 +26,7 @@ def _cmd_run(args) -> int:
     from .run import run_case
 
     case = load_case(args.case, args.set or [])
-    run_case(case, args.out, log=(lambda *a: None) if args.quiet else print)
+    run_case(case, args.out, log=(lambda *a: None) if args.quiet else print, allow_breakdown=args.allow_breakdown)
     return 0
 
 
@@ -60,6 +60,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE",
                    help="override a case key (TOML value syntax), repeatable")
     r.add_argument("--quiet", action="store_true", help="print nothing on success")
+    r.add_argument("--allow-breakdown", action="store_true",
+                   help="solve even where the breakdown law predicts failure (the summary marks it)")
     r.set_defaults(func=_cmd_run)
     m = sub.add_parser("models", help="list the charge models ([electric] model = ...)")
     m.set_defaults(func=_cmd_models)
@@ -94,6 +96,8 @@ def main(argv=None) -> int:
     except (CaseError, EhdflowError) as exc:
         print(f"ehdflow: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:
+        return 0
     except KeyboardInterrupt:
         print("ehdflow: interrupted", file=sys.stderr)
         return 130

@@ -1,6 +1,7 @@
 """The `ehdflow run` job: solve one case at its voltage and write its outputs.
 
-``DIR/fields.vtu`` (ParaView), ``DIR/fields.png`` and, last of all,
+``DIR/fields.vtu`` (ParaView), ``DIR/fields.png`` (and with ``[flow] enabled``
+the flow fields and ``DIR/flow.png``) and, last of all,
 ``DIR/summary.json``: the effective configuration with defaults, package
 version, input hash, dimensionless groups, currents, peak field, solver
 iterations and residuals, wall time and the model's notes. summary.json is
@@ -68,25 +69,67 @@ def summarize(case: Case, problem, result, voltage: float, wall_time: float) -> 
     }
 
 
-def run_case(case: Case, out_dir, log=print) -> dict:
-    """Solve ``case`` and write fields.vtu, fields.png and summary.json into ``out_dir``."""
+def breakdown_check(case: Case, voltage: float):
+    """(verdict, margin, message) of the fitted breakdown law for this gap and voltage."""
+    from .breakdown import check_breakdown
+
+    return check_breakdown(case, voltage)
+
+
+def run_case(case: Case, out_dir, log=print, allow_breakdown: bool = False) -> dict:
+    """Solve ``case`` and write fields.vtu, fields.png and summary.json into ``out_dir``.
+
+    A voltage the breakdown law says the gap cannot hold is refused (CaseError)
+    unless ``allow_breakdown``; a margin below the required one is a warning
+    recorded in summary.json.
+    """
     out = Path(out_dir)
     t0 = time.perf_counter()
     V = case.electric.voltage_kV * 1e3
     log(f"ehdflow {__version__}: {case.case.name} — model {case.electric.model}, {case.electric.voltage_kV:g} kV")
+    verdict, margin, message = breakdown_check(case, V)
+    if verdict == "fails" and not allow_breakdown:
+        from .errors import CaseError
+
+        raise CaseError("electric.voltage_kV", case.electric.voltage_kV,
+                        f"below the breakdown voltage of a {case.geometry.gap_mm:g} mm gap (margin >= 1)",
+                        f"{message}; pass --allow-breakdown to solve anyway")
+    if verdict != "safe":
+        log(f"  WARNING: {message}")
     problem, result = solve_case(case)
     g = problem.grid
-    log(f"  grid {g.nx} x {g.ny} cells, solved in {time.perf_counter() - t0:.2f} s")
+    log(f"  grid {g.nx} x {g.ny} cells, electric solve {time.perf_counter() - t0:.2f} s")
+    point = None
+    if case.flow.enabled:
+        from .pump import pair_pump_point
+
+        point = pair_pump_point(problem, case, V, get_model(case.electric.model))
+        result = point.electric
+        log(f"  flow ({case.flow.coupling}): blocked pressure rise {point.scalars['blocked_pressure_rise_Pa']:.4g} Pa, "
+            f"free flow {point.scalars['free_flow_rate_per_pair_mL_min']:.4g} mL/min per pair, "
+            f"Re {point.scalars['reynolds_height']:.3g}")
     summary = summarize(case, problem, result, V, time.perf_counter() - t0)
+    summary["breakdown"] = {"verdict": verdict, "margin": margin, "message": message}
+    if point is not None:
+        summary["pump"] = point.scalars
+        summary["pump"]["coupling_history"] = point.coupling_history
     out.mkdir(parents=True, exist_ok=True)
     if case.output.write_fields:
         fields = {"phi_V": result.phi, "Ex_V_m": result.Ex, "Ey_V_m": result.Ey, "Emag_V_m": result.Emag,
                   "charge_C_m3": result.charge, "fx_N_m3": result.fx, "fy_N_m3": result.fy,
                   "electrode_tag": problem.tags.solid.astype(float)}
         fields.update({k: v for k, v in result.extra_fields.items() if np.shape(v) == g.shape})
+        if point is not None:
+            free = point.characteristic.free_flow
+            fields.update({"u_free_m_s": free.u_cells, "v_free_m_s": free.v_cells,
+                           "p_blocked_Pa": np.nan_to_num(point.characteristic.blocked_flow.total_pressure())})
         write_fields_vtu(out / "fields.vtu", g, fields)
     if case.output.write_plots:
         plot_fields_png(out / "fields.png", problem, result, V, f"{case.case.name}")
+        if point is not None:
+            from .flow import plot_flow
+
+            plot_flow(out / "flow.png", g, point.characteristic.free_flow, title=f"{case.case.name}: free flow")
     summary["wall_time_s"] = time.perf_counter() - t0
     write_json_atomic(out / "summary.json", summary)
     for name, val in result.currents.items():

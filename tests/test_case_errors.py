@@ -109,3 +109,20 @@ def test_shipped_cases_run_from_any_directory(tmp_path, root, monkeypatch):
     monkeypatch.chdir(tmp_path)
     for case in (root / "cases").glob("paper_pump_o*.toml"):
         build_problem(load_case(case))
+
+
+def test_replace_keeps_paths_relative_to_the_case_file(tmp_path, root, monkeypatch):
+    case = load_case(root / CASE)
+    monkeypatch.chdir(tmp_path)
+    assert case.replace("geometry", gap_mm=0.6).geometry.gap_mm == 0.6
+
+
+def test_voltage_beyond_breakdown_is_refused_unless_allowed(tmp_path):
+    out = tmp_path / "bd"
+    assert main(["run", CASE, "--out", str(out), "--quiet", "--set", "geometry.file='../geometries/paper_pump_gap0.3.toml'",
+                 "--set", "electric.voltage_kV=8"]) == 2
+    assert not out.exists()
+    assert main(["run", CASE, "--out", str(out), "--quiet", "--allow-breakdown", "--set",
+                 "geometry.file='../geometries/paper_pump_gap0.3.toml'", "--set", "electric.voltage_kV=8"]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["breakdown"]["verdict"] == "fails"
