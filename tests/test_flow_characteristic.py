@@ -60,3 +60,19 @@ def test_requires_periodic_cell():
     grid = StructuredGrid.uniform(8, 4, L, H)
     with pytest.raises(CaseError):
         pair_characteristic(grid, RHO, MU, body_force=(1.0, 0.0))
+
+
+def test_electrode_across_the_periodic_seam_is_translation_invariant():
+    """Shifting the pair cell by whole cells (electrode now straddling x = 0) changes nothing."""
+    grid, force, solid = electrode_cell(nx=50, ny=16)
+    shift = 45  # cells: moves the first electrode (cells 4..13) across the seam
+    c1 = pair_characteristic(grid, RHO, MU, body_force=force, solid=solid, n_points=2)
+    roll = lambda a: np.roll(a, shift, axis=0)
+    assert roll(solid)[:3].any() and roll(solid)[-3:].any()
+    c2 = pair_characteristic(grid, RHO, MU, body_force=(roll(force[0]), roll(force[1])), solid=roll(solid),
+                             n_points=2)
+    assert c2.free_flow_rate == pytest.approx(c1.free_flow_rate, rel=1e-10)
+    assert c2.blocked_pressure_rise == pytest.approx(c1.blocked_pressure_rise, rel=1e-9)
+    u1 = c1.free_flow.u_faces[:-1]
+    u2 = c2.free_flow.u_faces[:-1]
+    assert np.max(np.abs(np.roll(u1, shift, axis=0) - u2)) <= 1e-10 * np.max(np.abs(u1))

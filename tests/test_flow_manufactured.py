@@ -6,7 +6,6 @@ evaluated analytically (sympy) at the cell centres and handed to the solver.
 """
 
 import numpy as np
-import pytest
 import sympy as sym
 
 from ehdflow.grid import StructuredGrid

@@ -59,7 +59,6 @@ def check_inputs(grid, params: FlowParameters, body_force, solid, face_force=Non
             raise CaseError("flow.body_force", "non-finite values", "finite force densities [N/m³]")
         body_force = (fx, fy)
     if face_force is not None:
-        nfy = grid.ny + (0 if params.periodic_y else 1)
         want = ((grid.nx + 1, grid.ny), (grid.nx, grid.ny + 1))
         gx, gy = (np.asarray(c, float) for c in face_force)
         if gx.shape != want[0] or gy.shape != want[1]:
