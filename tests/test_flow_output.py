@@ -49,11 +49,26 @@ def test_convergence_error_carries_history():
     assert len(err.value.history) > 1 and err.value.state is not None
 
 
+_WALL = np.zeros((6, 4), bool)
+_WALL[3, :] = True  # a solid column splitting a closed box into two fluid regions
+
+
 @pytest.mark.parametrize("kwargs", [dict(mu=0.0), dict(rho=-1.0), dict(pressure_gradient=1.0),
-                                    dict(solid=np.zeros((3, 3), bool)), dict(tol=2.0)])
+                                    dict(solid=np.zeros((3, 3), bool)), dict(tol=2.0), dict(solid=_WALL),
+                                    dict(solid=np.ones((6, 4), bool))])
 def test_invalid_input_raises_case_error(kwargs):
     grid = StructuredGrid.uniform(6, 4)
     args = dict(rho=1.0, mu=1.0)
     args.update(kwargs)
     with pytest.raises(CaseError):
         solve_steady_flow(grid, **args)
+
+
+def test_periodic_seam_keeps_fluid_connected():
+    """A solid column in a periodic cell leaves one region only if it does not span the height."""
+    grid = StructuredGrid.uniform(6, 4, periodic_x=True)
+    solid = np.zeros(grid.shape, bool)
+    solid[3, :3] = True
+    solid[0, 1:] = True
+    sol = solve_steady_flow(grid, 1.0, 1.0, body_force=(1.0, 0.0), solid=solid)
+    assert sol.flow_rate > 0

@@ -51,6 +51,10 @@ def check_inputs(grid, params: FlowParameters, body_force, solid, face_force=Non
             raise CaseError("flow.solid", f"{solid.dtype} array {solid.shape}", f"a boolean array of shape {shape}")
         if solid.all():
             raise CaseError("flow.solid", "all cells solid", "at least one fluid cell")
+        n_regions = fluid_regions(~solid, grid.periodic_x, params.periodic_y)
+        if n_regions > 1:
+            raise CaseError("flow.solid", f"{n_regions} disconnected fluid regions",
+                            "a mask leaving one connected fluid region (each region's pressure level is undetermined)")
     if body_force is not None:
         if len(body_force) != 2:
             raise CaseError("flow.body_force", f"{len(body_force)} components", "(fx, fy) at cell centres")
@@ -66,6 +70,33 @@ def check_inputs(grid, params: FlowParameters, body_force, solid, face_force=Non
                             f"x-face array {want[0]} and y-face array {want[1]}")
         face_force = (gx, gy)
     return body_force, solid, face_force
+
+
+def fluid_regions(fluid: np.ndarray, periodic_x: bool, periodic_y: bool = False) -> int:
+    """Number of face-connected fluid regions (periodic directions wrap)."""
+    from scipy import ndimage
+
+    labels, n = ndimage.label(fluid)
+    if n <= 1:
+        return n
+    parent = list(range(n + 1))
+
+    def find(a):
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        return a
+
+    pairs = []
+    if periodic_x:
+        pairs.append((labels[0, :], labels[-1, :]))
+    if periodic_y:
+        pairs.append((labels[:, 0], labels[:, -1]))
+    for a, b in pairs:
+        for la, lb in zip(a, b):
+            if la and lb:
+                parent[find(la)] = find(lb)
+    return len({find(k) for k in range(1, n + 1)})
 
 
 @dataclass(frozen=True, eq=False)
