@@ -26,7 +26,9 @@ def test_uniform_force_in_closed_channel():
     grid = graded_grid()
     solid = np.zeros(grid.shape, bool)
     solid[10:13, :4] = True  # a raised electrode must not matter either
-    sol = solve_steady_flow(grid, RHO, MU, body_force=(np.full(grid.shape, fx), 0.0), solid=solid)
+    force = np.full(grid.shape, fx)
+    force[solid] = np.nan  # values inside solids are ignored
+    sol = solve_steady_flow(grid, RHO, MU, body_force=(force, 0.0), solid=solid)
     assert np.max(np.abs(sol.u_faces)) <= 1e-12 * velocity_scale(fx)
     assert np.max(np.abs(sol.v_faces)) <= 1e-12 * velocity_scale(fx)
     # p = fx x + const: pressure drop along the channel fx L (extrapolated to the end walls)

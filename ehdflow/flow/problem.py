@@ -59,6 +59,8 @@ def check_inputs(grid, params: FlowParameters, body_force, solid, face_force=Non
         if len(body_force) != 2:
             raise CaseError("flow.body_force", f"{len(body_force)} components", "(fx, fy) at cell centres")
         fx, fy = (np.broadcast_to(np.asarray(c, float), shape) for c in body_force)
+        if solid is not None and solid.any():  # the force inside solids never acts: ignore it (may be NaN)
+            fx, fy = np.where(solid, 0.0, fx), np.where(solid, 0.0, fy)
         if not (np.all(np.isfinite(fx)) and np.all(np.isfinite(fy))):
             raise CaseError("flow.body_force", "non-finite values", "finite force densities [N/m³]")
         body_force = (fx, fy)
