@@ -1,7 +1,7 @@
 """Case files: TOML in, frozen dataclasses out.
 
 A case file has the sections ``[case] [geometry] [liquid] [electric]
-[charge] [flow] [grid] [solver] [output]`` (every key optional; defaults are the paper's pump in
+[charge] [flow] [pump] [grid] [solver] [output]`` (every key optional; defaults are the paper's pump in
 HFE-7300). ``geometry.file`` names a geometry TOML in ``geometries/`` whose
 ``[geometry]`` table is the base the case's own keys override. ``--set
 section.key=value`` overrides are applied last, with the same checks.
@@ -22,6 +22,7 @@ from .errors import CaseError
 from .charge.section import ChargeSection
 from .flow_section import FlowSection
 from .geometry import GeometrySection
+from .pumpcurve.section import PumpSection
 from .schema import build_section, meta, parse_override, section_dict
 
 
@@ -105,6 +106,7 @@ SECTIONS = {
     "electric": ElectricSection,
     "charge": ChargeSection,
     "flow": FlowSection,
+    "pump": PumpSection,
     "grid": GridSection,
     "solver": SolverSection,
     "output": OutputSection,
@@ -121,6 +123,7 @@ class Case:
     electric: ElectricSection
     charge: ChargeSection
     flow: FlowSection
+    pump: PumpSection
     grid: GridSection
     solver: SolverSection
     output: OutputSection
