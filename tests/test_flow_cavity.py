@@ -6,7 +6,7 @@ import pytest
 from ehdflow.grid import StructuredGrid
 from ehdflow.flow import solve_steady_flow
 
-from data.ghia1982 import U, V, X, Y
+from data.ghia1982 import SUSPECT, U, V, X, Y
 
 # Botella & Peyret (1998, Computers & Fluids 27:421), Chebyshev spectral N=160, Re=1000,
 # at Ghia's stations (same order as data.ghia1982.Y / X). Used to show where Ghia's own
@@ -74,3 +74,14 @@ def test_re1000_fine_128():
     print(f"Re=1000 128^2: Ghia du={du:.4f} dv={dv:.4f}; Botella-Peyret du={bu:.4f} dv={bv:.4f}")
     assert du <= 0.01 and dv <= 0.02
     assert bu <= 0.01 and bv <= 0.01
+
+
+@pytest.mark.slow
+def test_re400_ghia_128():
+    """Re=400 at 128^2 within 1 % of Ghia, skipping the suspected misprint (v at x = 0.9063)."""
+    sol = cavity(128, 400)
+    keep = np.array([(400, "V", k) not in SUSPECT for k in range(17)])
+    du = np.max(np.abs(sol.centreline_u(0.5, Y) - U[400]))
+    dv = np.max(np.abs(sol.centreline_v(0.5, X) - V[400])[keep])
+    print(f"Re=400 128^2: max |u - Ghia| = {du:.4f}, max |v - Ghia| (16 stations) = {dv:.4f}")
+    assert du <= 0.01 and dv <= 0.01

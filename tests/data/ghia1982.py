@@ -8,6 +8,12 @@ Table I : u along the vertical line through the geometric centre (x = 0.5).
 Table II: v along the horizontal line through the geometric centre (y = 0.5).
 Typed in by hand from the tables (17 points each, listed from the lid / right
 wall down, as in the paper).
+
+Known oddity: Table II, Re = 400, x = 0.9063 reads -0.23827, which breaks the
+monotone fall of v from the wall (-0.22847 at x = 0.9453) to the minimum
+(-0.44993 at x = 0.8594); converged solutions give about -0.389 there (ehdflow
+128x128: -0.389), so it is most likely a misprint. It is kept as printed and
+listed in SUSPECT so comparisons can skip it.
 """
 
 import numpy as np
@@ -35,3 +41,6 @@ V = {
     1000: np.array([0.00000, -0.21388, -0.27669, -0.33714, -0.39188, -0.51550, -0.42665, -0.31966, 0.02526,
                     0.32235, 0.33075, 0.37095, 0.32627, 0.30353, 0.29012, 0.27485, 0.00000]),
 }
+
+# (Re, table, index) of entries that are most likely misprints, see module docstring
+SUSPECT = {(400, "V", 5)}
