@@ -85,3 +85,15 @@ def test_re400_ghia_128():
     dv = np.max(np.abs(sol.centreline_v(0.5, X) - V[400])[keep])
     print(f"Re=400 128^2: max |u - Ghia| = {du:.4f}, max |v - Ghia| (16 stations) = {dv:.4f}")
     assert du <= 0.01 and dv <= 0.01
+
+
+def test_re1000_graded_64():
+    """64^2 graded towards the walls (spacing ratio 3): Re=1000 u within 1 % of Ghia and u, v within
+    1 % of the spectral reference (v vs Ghia is limited by Ghia's own near-wall error, see above)."""
+    s = np.linspace(0.0, 1.0, 65)
+    faces = s - 0.5 * np.sin(2 * np.pi * s) / (2 * np.pi)
+    sol = solve_steady_flow(StructuredGrid(faces, faces), 1000.0, 1.0, lid_velocity=1.0)
+    du, dv = deviations(sol, 1000)
+    bu, bv = deviations(sol, 1000, BP_U_1000, BP_V_1000)
+    print(f"Re=1000 graded 64^2: Ghia du={du:.4f} dv={dv:.4f}; Botella-Peyret du={bu:.4f} dv={bv:.4f}")
+    assert du <= 0.01 and bu <= 0.01 and bv <= 0.01
