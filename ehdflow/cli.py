@@ -1,4 +1,4 @@
-"""Command line: ``ehdflow run | models | case-reference | ring | breakdown``.
+"""Command line: ``ehdflow run | pump-curve | calibrate | sweep | breakdown | ring | models | case-reference``.
 
 User errors (bad case keys or values, unknown names, missing files) print one
 line naming the key, the value and the allowed range, and exit with status 2;
@@ -67,6 +67,10 @@ def build_parser() -> argparse.ArgumentParser:
     m.set_defaults(func=_cmd_models)
     c = sub.add_parser("case-reference", help="print the case-file reference (Markdown)")
     c.set_defaults(func=_cmd_reference)
+    from .pumpcurve.cli import add_pump_parsers
+
+    add_pump_parsers(sub)
+    _add_optional(sub, "ehdflow.sweep.cli", "add_sweep_parser")
     _add_optional(sub, "rom.cli", "add_ring_parser")
     _add_optional(sub, "ehdflow.breakdown.cli", "add_breakdown_parser")
     return p
