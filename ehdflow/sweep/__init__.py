@@ -1,0 +1,18 @@
+"""Parameter sweeps: many cases in parallel, cached by input hash, resumable, failure-tolerant.
+
+The engine behind ``ehdflow sweep`` and ``ehdflow pump-curve``::
+
+    from ehdflow.sweep import Task, task_key, run_sweep
+
+    tasks = [Task(task_key(case.input_hash(), "run"), "ohmic", {"case": "cases/paper_pump_ohmic.toml"})]
+    result = run_sweep(tasks, my_worker, "out/cache", workers=2)   # or scheduler="tcp://host:8786"
+
+See docs/sweeps.md.
+"""
+
+from .cache import PointCache, cached_result, read_record, record_path
+from .engine import SweepResult, run_sweep
+from .task import Task, task_key
+
+__all__ = ["PointCache", "SweepResult", "Task", "cached_result", "read_record", "record_path", "run_sweep",
+           "task_key"]
