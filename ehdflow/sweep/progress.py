@@ -40,6 +40,7 @@ class Progress:
         self.t0 = time.monotonic()
         self._last = -math.inf
         self._last_len = 0
+        self._last_text = ""
 
     def task_finished(self, wall_time: float | None, failed: bool = False) -> None:
         """Count one computed task (ok or failed) and its wall time."""
@@ -79,6 +80,7 @@ class Progress:
             return
         self._last = now
         text = self.line()
+        self._last_text = text
         try:
             if self.tty:
                 pad = " " * max(0, self._last_len - len(text))
@@ -95,8 +97,9 @@ class Progress:
         self.running = 0
         if not self.enabled:
             return
-        self._last = -math.inf
-        self.update(force=True)
+        if self.tty or self.line() != self._last_text:
+            self._last = -math.inf
+            self.update(force=True)
         if self.tty:
             try:
                 self.stream.write("\n")
