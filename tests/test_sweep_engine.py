@@ -223,9 +223,13 @@ def test_progress_line_and_eta():
     plain = _Stream(tty=False)
     bar = Progress(3, stream=plain, plain_interval=100)
     bar.update(force=True)
-    bar.update()  # throttled
+    bar.task_finished(1.0)
+    bar.update()  # throttled: nothing printed
+    assert plain.text.count("\n") == 1
+    bar.close()  # the final state is always printed, once
+    assert plain.text.count("\n") == 2 and "1/3 done" in plain.text and "\r" not in plain.text
     bar.close()
-    assert plain.text.count("\n") == 2 and "\r" not in plain.text
+    assert plain.text.count("\n") == 2
 
 
 def test_progress_goes_to_stream(tmp_path):
