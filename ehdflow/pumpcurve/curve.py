@@ -1,9 +1,11 @@
 """Compute a pump curve: one pair-cell pump point per voltage, scaled to the pump.
 
 Voltages run in order with continuation (each starts from the last state).
-Each finished voltage is cached (``PointCache``) under a hash of the case
-inputs, the grid level and the voltage, so a killed run resumes where it
-stopped. With ``[pump] grid_study`` every voltage is solved on the case grid
+Each finished voltage is cached (``PointCache``) under a hash of the inputs
+a point depends on (not the sweep range or the scaling), the grid level and
+the voltage, so a killed run resumes where it stopped and an extended sweep
+computes only its new voltages. (Continuation makes a point's converged
+value depend on its start only within the solver tolerance.) With ``[pump] grid_study`` every voltage is solved on the case grid
 and two nested refinements, and the finest values carry a Richardson
 extrapolation and a grid convergence index.
 """
@@ -47,17 +49,29 @@ def _point_record(case, problem, pt, voltage) -> dict:
     }
 
 
+def point_inputs_hash(case) -> str:
+    """Hash of what a pair pump point depends on: the configuration without [case] and [pump]
+    (labels, the sweep range and the pair-to-pump scaling do not change a point), plus the version."""
+    from .._version import __version__
+
+    cfg = case.to_dict()
+    cfg.pop("case", None)
+    cfg.pop("pump", None)
+    return task_key(cfg, __version__)
+
+
 def compute_levels(case, levels, cache_dir=None, log=None):
     """Per-voltage records for each grid level (refine_extra values): {level: [record, ...]}."""
     cache = PointCache(cache_dir) if cache_dir else None
     voltages = case.pump.voltages()
     model = get_model(case.electric.model)
     out = {}
+    base = point_inputs_hash(case)
     for level in levels:
         problem = build_problem(case, level)
         state, rows = None, []
         for V in voltages:
-            key = task_key(case.input_hash(), "pump-point", int(level), float(V))
+            key = task_key(base, "pump-point", int(level), float(V))
             rec = cache.get(key) if cache else None
             if rec is None:
                 t0 = time.perf_counter()

@@ -69,9 +69,12 @@ def plot_curve(path, case, rows, title=None) -> None:
             ax.fill_between(V, y - b, y + b, alpha=0.3, label="grid uncertainty (GCI)")
         ax.plot(Vf, paper[0] * Vf ** 2 + paper[1] * Vf, "k--", label="paper eq. 8" if col == "pressure_Pa"
                 else "paper eq. 9")
-        bad = [i for i, r in enumerate(rows) if r.get("breakdown_verdict") == "fails"]
-        if bad:
-            ax.plot(V[bad], y[bad], "rx", ms=10, mew=2, label="beyond breakdown")
+        for verdict, style, text in (("marginal", "^", "below the breakdown margin"),
+                                     ("fails", "x", "beyond breakdown")):
+            bad = [i for i, r in enumerate(rows) if r.get("breakdown_verdict") == verdict]
+            if bad:
+                ax.plot(V[bad], y[bad], style, color="tab:orange" if verdict == "marginal" else "red", ms=10,
+                        mew=2, fillstyle="none", label=text)
         ax.set_xlabel("voltage [kV]")
         ax.set_ylabel(label)
         ax.legend(fontsize=7)

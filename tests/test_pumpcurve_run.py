@@ -1,0 +1,80 @@
+"""Pump curves from the solver: V² scaling, injection onset, caching/resume, outputs."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+import ehdflow.pumpcurve.curve as curve
+from ehdflow.case import load_case
+from ehdflow.cli import main
+
+CASE = "cases/paper_pump_curve.toml"
+
+
+def test_pressure_scales_as_V_squared_without_diffusion():
+    """Constant injection strength, no diffusion: q0 ∝ V, φ ∝ V, q ∝ V, so f = qE ∝ V² exactly."""
+    c = load_case(CASE, ["pump.voltage_max_kV=3", "charge.diffusion=false"])
+    rows = curve.compute_levels(c, [0])[0]
+    P = np.array([r["pressure_per_pair_Pa"] for r in rows])
+    Q = np.array([r["flow_rate_per_pair_m2_s"] for r in rows])
+    np.testing.assert_allclose(P / P[0], [1, 4, 9], rtol=1e-6)
+    np.testing.assert_allclose(Q / Q[0], [1, 4, 9], rtol=1e-6)
+    assert np.all(P > 0) and np.all(Q > 0)  # pumping from emitter towards collector
+
+
+def test_field_dependent_injection_shows_its_onset():
+    c = load_case(CASE, ["pump.voltage_max_kV=4", "charge.injection_law='linear_onset'",
+                         "charge.injection_onset_V_m=8e6", "charge.injection_E_ref_V_m=1e7",
+                         "charge.injection_q_ref_C_m3=0.4"])
+    P = np.array([r["pressure_per_pair_Pa"] for r in curve.compute_levels(c, [0])[0]])
+    assert abs(P[0]) < 1e-9 and abs(P[1]) < 1e-9  # no injection below the onset field
+    assert P[2] > 0 and P[3] / P[2] > (4 / 3) ** 2  # then faster than V²
+
+
+def test_resumed_curve_recomputes_nothing(tmp_path, monkeypatch):
+    c = load_case(CASE, ["pump.voltage_max_kV=3"])
+    first = curve.compute_levels(c, [0], tmp_path)[0]
+    calls = []
+    real = curve.pair_pump_point
+    monkeypatch.setattr(curve, "pair_pump_point", lambda *a, **k: calls.append(a) or real(*a, **k))
+    again = curve.compute_levels(c, [0], tmp_path)[0]
+    assert calls == [] and again == first
+    # a finer sweep computes only its new voltages (1.5 and 2.5 kV); relabelled or rescaled cases reuse points
+    finer = load_case(CASE, ["pump.voltage_max_kV=3", "pump.voltage_step_kV=0.5", "pump.pressure_factor_Cp=3",
+                             "case.name='other'"])
+    curve.compute_levels(finer, [0], tmp_path)
+    assert [a[2] for a in calls] == [1500.0, 2500.0]
+    # a physical change recomputes
+    curve.compute_levels(load_case(CASE, ["pump.voltage_max_kV=1", "liquid.viscosity_Pa_s=2e-3"]), [0], tmp_path)
+    assert len(calls) == 3
+
+
+def test_pump_curve_command_writes_labelled_outputs(tmp_path):
+    out = tmp_path / "pc"
+    assert main(["pump-curve", CASE, "--out", str(out), "--workers", "0", "--quiet",
+                 "--set", "pump.voltage_max_kV=3", "--set", "pump.arrangement='parallel'"]) == 0
+    rows = list(csv.DictReader(open(out / "pump_curve.csv")))
+    assert [float(r["voltage_kV"]) for r in rows] == [1.0, 2.0, 3.0]
+    for col in ("pressure_Pa", "flow_rate_mL_min", "current_uA", "pressure_per_pair_Pa",
+                "flow_rate_per_pair_mL_min", "breakdown_verdict"):
+        assert col in rows[0]
+    r = rows[1]
+    # parallel: pump pressure = pair pressure / C_p, pump flow = 10 pairs x pair flow / C_q
+    assert float(r["pressure_Pa"]) == pytest.approx(float(r["pressure_per_pair_Pa"]) / 15, rel=1e-12)
+    assert float(r["flow_rate_mL_min"]) == pytest.approx(10 * float(r["flow_rate_per_pair_mL_min"]) / 11, rel=1e-12)
+    s = json.loads((out / "pump_curve.json").read_text())
+    assert s["scaling"]["arrangement"] == "parallel" and s["scaling"]["factor_mode"] == "divide"
+    assert s["fits"]["pressure_Pa"]["r_squared"] > 0.999 and len(s["input_hash"]) == 64
+    assert (out / "pump_curve.png").stat().st_size > 10_000
+
+
+def test_calibrate_command_on_the_shipped_example(tmp_path):
+    out = tmp_path / "pc"
+    assert main(["pump-curve", CASE, "--out", str(out), "--workers", "0", "--quiet"]) == 0
+    assert main(["calibrate", str(out / "pump_curve.csv"), "--measured", "data/paper_eq8_eq9.csv",
+                 "--out", str(tmp_path / "cal")]) == 0
+    cal = json.loads((tmp_path / "cal" / "calibration.json").read_text())
+    assert cal["Cp"]["ci95"][0] <= cal["Cp"]["value"] <= cal["Cp"]["ci95"][1]
+    assert cal["Cp"]["value"] > 1 and cal["Cq"]["value"] > 1
