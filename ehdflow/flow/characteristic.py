@@ -124,6 +124,8 @@ def pair_characteristic(grid, rho: float, mu: float, body_force=None, solid=None
         if abs(q) <= flow_tol * abs(q0):
             break
         slope = (q - q_prev) / (g - g_prev) if g != g_prev else conductance
+        if slope == 0.0 or not np.isfinite(slope):
+            slope = conductance  # a flat secant (e.g. identical solves): fall back to the Stokes conductance
         g_prev, q_prev, sol = g, q, blocked
         g = g - q / slope
     else:
