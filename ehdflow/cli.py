@@ -14,6 +14,8 @@ from ._version import __version__
 from .errors import CaseError, ConvergenceError, EhdflowError
 
 EPILOG = """examples:
+  ehdflow reproduce --out out/paper --quick
+  ehdflow pump-curve cases/paper_pump_curve.toml --out out/pump
   ehdflow run cases/paper_pump_ohmic.toml --out out/ohmic
   ehdflow run cases/paper_pump_ohmic.toml --out out/gap06 --set geometry.gap_mm=0.6 --set electric.voltage_kV=8
   ehdflow models
@@ -46,6 +48,13 @@ def _cmd_reference(args) -> int:
     return 0
 
 
+def _cmd_reproduce(args) -> int:
+    from .reproduce import reproduce
+
+    reproduce(args.out, quick=args.quick, workers=args.workers, log=print)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="ehdflow", description="Finite-volume EHD pump solver.",
                                 epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -63,6 +72,13 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--allow-breakdown", action="store_true",
                    help="solve even where the breakdown law predicts failure (the summary marks it)")
     r.set_defaults(func=_cmd_run)
+    q = sub.add_parser("reproduce", help="redo the paper end to end: report.md/html with paper vs ehdflow",
+                       epilog="examples:\n  ehdflow reproduce --out out/paper --quick\n  ehdflow reproduce --out out/paper",
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    q.add_argument("--out", required=True, help="output directory")
+    q.add_argument("--quick", action="store_true", help="coarse sweep and short simulations (< 2 min)")
+    q.add_argument("--workers", type=int, default=None, help="local worker processes for the pump curves")
+    q.set_defaults(func=_cmd_reproduce)
     m = sub.add_parser("models", help="list the charge models ([electric] model = ...)")
     m.set_defaults(func=_cmd_models)
     c = sub.add_parser("case-reference", help="print the case-file reference (Markdown)")
