@@ -7,7 +7,8 @@ between them, the electrical power VI and the efficiency Q₀Δp₀/(4VI)
 Q₀/2 · Δp₀/2, over the electrical power).
 
 Coupling: ``one_way`` solves the electric problem once (no flow in the charge
-transport); ``two_way`` iterates electric and flow solves (Picard), the
+transport); ``two_way`` iterates electric and flow solves (Picard with the
+velocity fed to the charge transport under-relaxed by ``coupling_relaxation``), the
 charge convected by the free-flow field for Q₀ and by the blocked-flow field
 (recirculation) for Δp₀, until both change by less than ``coupling_tol``.
 The result says how much two-way coupling changed them, and gives the
@@ -60,11 +61,12 @@ def pair_pump_point(problem, case, voltage: float, model, state=None) -> PumpPoi
             raise CaseError("flow.coupling", "two_way", "'one_way' for the model "
                             f"{case.electric.model!r}", "it has no charge convection")
         dp, q = one_way
+        w = case.flow.coupling_relaxation
+        u_free = (pc.free_flow.u_faces, pc.free_flow.v_faces)
+        u_blk = (pc.blocked_flow.u_faces, pc.blocked_flow.v_faces)
         for _ in range(case.flow.max_coupling):
-            e_free = model.solve(problem, case, voltage, state=electric.state,
-                                 velocity=(pc.free_flow.u_faces, pc.free_flow.v_faces))
-            e_blk = model.solve(problem, case, voltage, state=electric.state,
-                                velocity=(pc.blocked_flow.u_faces, pc.blocked_flow.v_faces))
+            e_free = model.solve(problem, case, voltage, state=electric.state, velocity=u_free)
+            e_blk = model.solve(problem, case, voltage, state=electric.state, velocity=u_blk)
             pc_free = _characteristic(problem, case, e_free)
             pc_blk = _characteristic(problem, case, e_blk)
             dp_new, q_new = pc_blk.blocked_pressure_rise, pc_free.free_flow_rate
@@ -75,6 +77,11 @@ def pair_pump_point(problem, case, voltage: float, model, state=None) -> PumpPoi
             electric = e_free
             if change <= case.flow.coupling_tol:
                 break
+            # under-relaxed velocities for the next charge solves
+            u_free = tuple(w * a + (1 - w) * b for a, b in zip((pc_free.free_flow.u_faces, pc_free.free_flow.v_faces),
+                                                               u_free))
+            u_blk = tuple(w * a + (1 - w) * b for a, b in zip((pc_blk.blocked_flow.u_faces,
+                                                              pc_blk.blocked_flow.v_faces), u_blk))
         else:
             raise ConvergenceError("two-way electric-flow coupling (Picard)", history, case.flow.coupling_tol,
                                    state=pc)
