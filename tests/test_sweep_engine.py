@@ -236,3 +236,43 @@ def test_progress_goes_to_stream(tmp_path):
     s = _Stream(tty=False)
     run_sweep(make_tasks(tmp_path, 2), counting_worker, tmp_path / "c", workers=0, stream=s)
     assert "2/2 done" in s.text and "ETA" in s.text
+
+
+def test_ctrl_c_keeps_records_and_reraises(tmp_path):
+    """SIGINT to the process group (as a terminal sends it): exit 130 quickly, records kept, resumable."""
+    tasks = make_tasks(tmp_path, 8, {i: {"sleep": 0.3} for i in range(8)})
+    cache = tmp_path / "cache"
+    script = tmp_path / "run.py"
+    script.write_text(
+        "import json, sys\n"
+        "from ehdflow.sweep import Task, run_sweep\n"
+        "from ehdflow.sweep.testing import counting_worker\n"
+        "if __name__ == '__main__':\n"
+        "    tasks = [Task(**t) for t in json.load(open(sys.argv[1]))]\n"
+        "    try:\n"
+        "        run_sweep(tasks, counting_worker, sys.argv[2], workers=2, progress=False)\n"
+        "    except KeyboardInterrupt:\n"
+        "        sys.exit(130)\n")
+    spec = tmp_path / "tasks.json"
+    spec.write_text(json.dumps([{"key": t.key, "label": t.label, "payload": t.payload} for t in tasks]))
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    proc = subprocess.Popen([sys.executable, str(script), str(spec), str(cache)], env=env,
+                            start_new_session=True, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline and len(list(cache.glob("*.json"))) < 2:
+            time.sleep(0.05)
+        os.killpg(proc.pid, signal.SIGINT)
+        t0 = time.monotonic()
+        rc = proc.wait(timeout=20)
+        assert time.monotonic() - t0 < 10
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert rc == 130, proc.stderr.read().decode()[-2000:]
+    written = {p.stem for p in cache.glob("*.json")}
+    assert 2 <= len(written) < 8
+    res = run_sweep(tasks, counting_worker, cache, workers=0, progress=False)
+    assert res.ok and res.cached == written
+    assert all(c[0] == 1 for c in zip(counts(tmp_path, 8), tasks) if c[1].key in written)
