@@ -63,7 +63,8 @@ def case_tasks(tmp: Path) -> list[Task]:
 
 
 def timed(make_tasks, worker, workers: int, repeats: int) -> list[float]:
-    times = []
+    """Wall times of ``repeats`` fresh sweeps; prints the CPU the tasks got per wall second."""
+    times, shares = [], []
     for r in range(repeats):
         with tempfile.TemporaryDirectory(prefix="bench_sweep_") as tmp:
             tasks = make_tasks(Path(tmp), f"{workers}-{r}")
@@ -72,6 +73,12 @@ def timed(make_tasks, worker, workers: int, repeats: int) -> list[float]:
             times.append(time.perf_counter() - t0)
             if not res.ok:
                 raise SystemExit(f"benchmark tasks failed: {res.failures}")
+            cpu = [r.get("cpu_seconds") for r in res.results.values()]
+            if all(c is not None for c in cpu):
+                shares.append(sum(cpu) / times[-1])
+    if shares:
+        print(f"  ({workers} worker{'s' if workers > 1 else ''}: tasks got {statistics.median(shares):.2f} CPU-s per "
+              f"wall-s; ideal {workers}; less means start-up or other load on the machine)")
     return times
 
 
@@ -91,8 +98,9 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--no-cases", action="store_true", help="skip the shipped-case workload")
     args = ap.parse_args(argv)
-    print(f"CPUs available: {len(os.sched_getaffinity(0)) if hasattr(os, 'sched_getaffinity') else os.cpu_count()}"
-          f", load average {os.getloadavg()[0]:.2f}" if hasattr(os, "getloadavg") else "")
+    ncpu = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    load = f", load average before start {os.getloadavg()[0]:.2f}" if hasattr(os, "getloadavg") else ""
+    print(f"CPUs available: {ncpu}{load}")
     iters = calibrate(args.seconds)
     print(f"dummy task: spin({iters}) ~ {args.seconds:g} s; {args.tasks} tasks; median of {args.repeats}")
     mk = lambda tmp, salt: cpu_tasks(args.tasks, iters, salt)  # noqa: E731

@@ -72,6 +72,6 @@ def points_worker(payload: dict, cache_dir: str) -> dict:
 
 def cpu_worker(payload: dict, cache_dir: str) -> dict:
     """CPU-bound benchmark task: ``spin(payload["iterations"])``."""
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     value = spin(payload["iterations"])
-    return {"value": value, "seconds": time.perf_counter() - t0}
+    return {"value": value, "seconds": time.perf_counter() - t0, "cpu_seconds": time.process_time() - c0}
