@@ -1,4 +1,16 @@
-"""ehdflow: finite-volume EHD pump solver (front door of the public API)."""
+"""ehdflow: finite-volume EHD pump solver (front door of the public API).
+
+Importing ehdflow before NumPy limits BLAS/OpenMP thread pools to one thread
+(``setdefault``: a value you set yourself wins). ehdflow's hot paths are
+sparse and serial; on two shared cores OpenBLAS's threaded dense kernels
+were measured 16–100× slower than single-threaded ones, and parallel sweep
+workers multiply the oversubscription.
+"""
+
+import os as _os
+
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    _os.environ.setdefault(_var, "1")
 
 from ._version import __version__
 from .case import Case, case_from_dict, load_case

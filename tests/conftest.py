@@ -1,4 +1,8 @@
 import os
+
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):  # before NumPy loads
+    os.environ.setdefault(_var, "1")
+
 import sys
 from pathlib import Path
 

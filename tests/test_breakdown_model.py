@@ -1,6 +1,5 @@
 """Margins, verdicts and the quick check used by `ehdflow run` and `pump-curve`."""
 
-import time
 
 import numpy as np
 import pytest
@@ -44,11 +43,14 @@ def test_quick_check_matches_paper_observations(base):
     assert verdict_ == "marginal" and 1.0 < margin < 1.2 and "1.2 mm" in msg and "10 kV" in msg
 
 
-def test_quick_check_is_fast_and_flags_extrapolation(base):
-    t = time.perf_counter()
-    for _ in range(50):
-        check_breakdown(base, 5e3)
-    assert time.perf_counter() - t < 1.0
+def test_quick_check_needs_no_solve_and_flags_extrapolation(base, monkeypatch):
+    import ehdflow.breakdown.model as bm
+
+    def no_solve(*a, **k):
+        raise AssertionError("the voltage criterion must not solve a field")
+
+    monkeypatch.setattr(bm, "unit_fields", no_solve)
+    check_breakdown(base, 5e3)
     assert "extrapolated" in check_breakdown(base.replace("geometry", gap_mm=3.0), 5e3)[2]
 
 
@@ -60,13 +62,11 @@ def test_quick_check_rejects_bad_input(base):
 
 
 def test_field_check_is_one_grid_and_fast(base):
-    """The field criterion in the quick check: calibration and check on one grid, < 5 s cold."""
+    """The field criterion in the quick check: calibration and check on one grid (timing lives in benchmarks)."""
     from ehdflow.breakdown.peak import clear_cache
 
     clear_cache()
-    t = time.perf_counter()
     v08 = check_breakdown(base.replace("geometry", gap_mm=0.9), 10e3, criterion="field", margin=1.0)
     v12 = check_breakdown(base, 10e3, criterion="field", margin=1.0)
-    assert time.perf_counter() - t < 5.0
     assert v08[0] == "fails" and v12[0] == "safe"  # 0.9 mm broke down at 10 kV, 1.2 mm withstood it
     assert abs(v08[1] - 1.0) < 0.1
