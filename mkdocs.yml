@@ -31,6 +31,7 @@ markdown_extensions:
 nav:
   - Home: index.md
   - Getting started and running: running.md
+  - Reproducing the paper: reproduce.md
   - "Tutorial: a new electrode geometry": tutorial.md
   - Theory: theory.md
   - Case-file reference: case_reference.md
