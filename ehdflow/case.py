@@ -146,16 +146,16 @@ class Case:
         return case_from_dict(raw, source=self.source, base_dir=base)
 
 
-def _read_toml(path: Path) -> dict:
+def _read_toml(path: Path, key: str = "case file") -> dict:
     try:
         with open(path, "rb") as fh:
             return tomllib.load(fh)
     except FileNotFoundError:
-        raise CaseError("case file", str(path), "an existing TOML file") from None
+        raise CaseError(key, str(path), "an existing TOML file") from None
     except tomllib.TOMLDecodeError as exc:
-        raise CaseError("case file", str(path), "valid TOML", str(exc)) from None
-    except (IsADirectoryError, PermissionError, UnicodeDecodeError) as exc:
-        raise CaseError("case file", str(path), "a readable TOML file", type(exc).__name__) from None
+        raise CaseError(key, str(path), "valid TOML", str(exc)) from None
+    except (OSError, UnicodeDecodeError, ValueError) as exc:  # directory, permissions, binary, NUL in the name
+        raise CaseError(key, str(path), "a readable TOML file", type(exc).__name__) from None
 
 
 def case_from_dict(raw: dict, source: str = "", base_dir: Path | None = None) -> Case:
@@ -167,10 +167,12 @@ def case_from_dict(raw: dict, source: str = "", base_dir: Path | None = None) ->
                             "unknown section")
     geo = raw.get("geometry", {})
     if isinstance(geo, dict) and geo.get("file"):
+        if not isinstance(geo["file"], str):
+            raise CaseError("geometry.file", geo["file"], "a path string to a geometry TOML file")
         gpath = Path(geo["file"])
         if not gpath.is_absolute():
             gpath = (base_dir or Path.cwd()) / gpath
-        base = _read_toml(gpath).get("geometry")
+        base = _read_toml(gpath, "geometry.file").get("geometry")
         if not isinstance(base, dict):
             raise CaseError("geometry.file", geo["file"], "a TOML file with a [geometry] table")
         merged = dict(base)

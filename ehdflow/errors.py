@@ -16,10 +16,16 @@ class CaseError(EhdflowError, ValueError):
 
     def __init__(self, key: str, value, allowed: str, hint: str = ""):
         self.key, self.value, self.allowed = key, value, allowed
-        msg = f"{key} = {value!r} is invalid: allowed {allowed}"
+        msg = f"{_printable(key)} = {value!r} is invalid: allowed {allowed}"
         if hint:
-            msg += f" ({hint})"
+            msg += f" ({_printable(hint)})"
         super().__init__(msg)
+
+
+def _printable(text) -> str:
+    """``text`` with control characters escaped, so the message stays one line (keys come from user input)."""
+    text = str(text)
+    return text if text.isprintable() else "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
 
 
 class ConvergenceError(EhdflowError, RuntimeError):

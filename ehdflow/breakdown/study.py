@@ -41,8 +41,8 @@ def parse_voltages(spec) -> tuple[float, ...]:
     try:
         if ":" in text:
             a, b, s = (float(x) for x in text.split(":"))
-            if s <= 0 or b < a:
-                raise ValueError
+            if not all(math.isfinite(x) for x in (a, b, s)) or s <= 0 or b < a or (b - a) / s > 10000:
+                raise ValueError  # checked before the list is built: 1:1e9:1e-9 must not hang
             n = int(math.floor((b - a) / s + 1e-9)) + 1
             vals = tuple(round(a + i * s, 10) for i in range(n))
         else:

@@ -86,6 +86,7 @@ def _cmd_pump_curve(args) -> int:
     tasks = []
     for path in args.cases:
         case = load_case(path, overrides)  # checks every case before any work starts
+        case.pump.voltages()  # and its voltage sweep (CaseError here, exit 2, not a failed task)
         stem = Path(path).stem
         key = task_key(case.input_hash(), "pump-curve")
         tasks.append(Task(key, stem, {"case": str(Path(path).resolve()), "overrides": overrides,
@@ -95,7 +96,7 @@ def _cmd_pump_curve(args) -> int:
                     progress=not args.quiet)
     done = [(t.label, res.results[t.key]) for t in tasks if t.key in res.results]
     record = {t.label: ({"status": "ok", **res.results[t.key]} if t.key in res.results else
-                        {"status": "failed", "error": res.failures.get(t.key, {}).get("error")}) for t in tasks}
+                        {"status": "failed", "error": _failure_text(res.failures.get(t.key))}) for t in tasks}
     write_json_atomic(out / "pump_curves.json", record)
     if len(done) > 1:
         _combined_plot(out, done)
@@ -107,8 +108,15 @@ def _cmd_pump_curve(args) -> int:
             print(f"  WARNING: beyond the breakdown margin at {r['breakdown_marked']} kV (marked in the CSV)")
     for t in tasks:
         if t.key in res.failures:
-            print(f"{t.label}: FAILED: {res.failures[t.key].get('error')}", file=sys.stderr)
+            print(f"ehdflow pump-curve: {t.label} failed: {_failure_text(res.failures[t.key])}", file=sys.stderr)
     return 0 if len(done) == len(tasks) else 1
+
+
+def _failure_text(err) -> str:
+    """One line from a sweep failure record ``{"type", "message", "traceback"}``."""
+    if not err:
+        return "unknown error"
+    return f"{err.get('type', 'Error')}: {err.get('message', '')}"
 
 
 def read_curve_csv(path, key: str):
@@ -116,15 +124,18 @@ def read_curve_csv(path, key: str):
     try:
         with open(path, newline="", encoding="utf-8") as fh:
             rows = list(csv.DictReader(fh))
-    except OSError as exc:
+    except (OSError, UnicodeDecodeError, csv.Error) as exc:
         raise CaseError(key, str(path), "a readable CSV file", type(exc).__name__) from None
     need = ("voltage_kV", "pressure_Pa", "flow_rate_mL_min")
     if not rows or any(c not in rows[0] for c in need):
         raise CaseError(key, str(path), "a CSV with columns " + ", ".join(need))
     try:
-        return tuple(np.array([float(r[c]) for r in rows]) for c in need)
-    except ValueError as exc:
+        cols = tuple(np.array([float(r[c]) for r in rows]) for c in need)
+    except (ValueError, TypeError) as exc:  # TypeError: a short row (missing cell is None)
         raise CaseError(key, str(path), "numbers in every row", str(exc)) from None
+    if not all(np.isfinite(c).all() for c in cols):
+        raise CaseError(key, str(path), "finite numbers in every row", "nan or inf found")
+    return cols
 
 
 def _cmd_calibrate(args) -> int:
@@ -134,10 +145,13 @@ def _cmd_calibrate(args) -> int:
     Vs, _, _ = read_curve_csv(args.simulated, "simulated")
     with open(args.simulated, newline="", encoding="utf-8") as fh:
         rows = list(csv.DictReader(fh))
-    if "pressure_unfactored_Pa" not in rows[0]:
+    if any(c not in rows[0] for c in ("pressure_unfactored_Pa", "flow_rate_unfactored_mL_min")):
         raise CaseError("simulated", args.simulated, "an ehdflow pump_curve.csv (with unfactored columns)")
-    Ps = np.array([float(r["pressure_unfactored_Pa"]) for r in rows])
-    Qs = np.array([float(r["flow_rate_unfactored_mL_min"]) for r in rows])
+    try:
+        Ps = np.array([float(r["pressure_unfactored_Pa"]) for r in rows])
+        Qs = np.array([float(r["flow_rate_unfactored_mL_min"]) for r in rows])
+    except (ValueError, TypeError) as exc:
+        raise CaseError("simulated", args.simulated, "numbers in every row", str(exc)) from None
     Vm, Pm, Qm = read_curve_csv(args.measured, "--measured")
     cal = calibrate_factors(Vs, Ps, Qs, Vm, Pm, Qm, args.mode)
     out = Path(args.out)
@@ -150,13 +164,20 @@ def _cmd_calibrate(args) -> int:
     return 0
 
 
+def _workers(text: str) -> int:
+    from ..sweep.cli import _workers as check
+
+    return check(text)
+
+
 def add_pump_parsers(sub) -> None:
     p = sub.add_parser("pump-curve", help="sweep voltages, solve blocked and open pair cells, write P(V), Q(V)",
                        epilog=PUMP_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("cases", nargs="+", help="case TOML files (one curve each, run in parallel)")
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE", help="override a case key")
-    p.add_argument("--workers", type=int, default=None, help="local worker processes (default: cores)")
+    p.add_argument("--workers", type=_workers, default=None,
+                   help="local worker processes (default: cores; 0: run in this process)")
     p.add_argument("--scheduler", default=None, help="Dask scheduler address, e.g. tcp://host:8786")
     p.add_argument("--grid-study", action="store_true", help="three grids: Richardson and GCI per point")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
