@@ -9,11 +9,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 
 import numpy as np
 
-from ehdflow.errors import EhdflowError
+from ehdflow.errors import CaseError, EhdflowError
 
 from .params import PAPER_ROBOT, load_params
 
@@ -52,46 +53,101 @@ def _guarded(func):
         except EhdflowError as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2
+        except OSError as exc:  # e.g. --out names an existing file
+            print(f"error: cannot write the outputs: {exc}", file=sys.stderr)
+            return 2
     return run
+
+
+MAX_POINTS = 1000          # per swept axis
+MAX_SAMPLES = 10_000_000   # output samples of one time response
+
+
+def _arg(flag: str, section: str, key: str, value):
+    """Check a command-line value like the same key of the case file; return it unchanged (CLI units)."""
+    from .params import _check
+
+    try:
+        _check(section, key, value)
+    except CaseError as exc:
+        raise CaseError(flag, value, exc.allowed, hint=f"as {section}.{key}") from None
+    return value
+
+
+def _count(flag: str, value) -> int:
+    """A number of points: an integer in [1, MAX_POINTS]."""
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and value == int(value)
+            and 1 <= value <= MAX_POINTS):
+        raise CaseError(flag, value, f"an integer in [1, {MAX_POINTS}]")
+    return int(value)
+
+
+def _duration(flag: str, value, params) -> float:
+    _arg(flag, "simulation", "duration_s", value)
+    rate = params.simulation.output_rate
+    if value * rate > MAX_SAMPLES:
+        raise CaseError(flag, value, f"at most {MAX_SAMPLES / rate:g} s ({MAX_SAMPLES:g} output samples "
+                                     f"at {rate:g} Hz)")
+    return value
+
+
+def _name(value: str) -> str:
+    if not value or value in (".", "..") or any(c in value for c in "/\\\0"):
+        raise CaseError("--name", value, "a file stem without path separators")
+    return value
 
 
 def _simulate(ns) -> int:
     from . import studies
 
     p = _load(ns)
-    v = ns.voltage_kV * 1e3 if ns.voltage_kV is not None else p.drive.voltage
-    f = ns.frequency_Hz if ns.frequency_Hz is not None else p.drive.frequency
-    d = ns.duty if ns.duty is not None else p.drive.duty
-    dur = ns.duration_s if ns.duration_s is not None else p.simulation.duration
-    return _report(studies.time_response(p, ns.out, v, f, d, dur, name=ns.name))
+    name = _name(ns.name)
+    v = _arg("--voltage-kV", "drive", "voltage_kV", ns.voltage_kV) * 1e3 if ns.voltage_kV is not None \
+        else p.drive.voltage
+    f = _arg("--frequency-Hz", "drive", "frequency_Hz", ns.frequency_Hz) if ns.frequency_Hz is not None \
+        else p.drive.frequency
+    d = _arg("--duty", "drive", "duty", ns.duty) if ns.duty is not None else p.drive.duty
+    dur = _duration("--duration-s", ns.duration_s, p) if ns.duration_s is not None else p.simulation.duration
+    return _report(studies.time_response(p, ns.out, v, f, d, dur, name=name))
 
 
 def _duty_sweep(ns) -> int:
     from . import studies
 
     p = _load(ns)
-    duties = np.linspace(ns.min_duty, ns.max_duty, ns.points)
-    return _report(studies.duty_sweep(p, ns.out, ns.voltage_kV * 1e3, ns.frequency_Hz,
-                                      duties, ns.duration_s))
+    lo, hi = _arg("--min-duty", "drive", "duty", ns.min_duty), _arg("--max-duty", "drive", "duty", ns.max_duty)
+    if lo > hi:
+        raise CaseError("--min-duty", lo, f"at most --max-duty ({hi:g})")
+    duties = np.linspace(lo, hi, _count("--points", ns.points))
+    return _report(studies.duty_sweep(p, ns.out, _arg("--voltage-kV", "drive", "voltage_kV", ns.voltage_kV) * 1e3,
+                                      _arg("--frequency-Hz", "drive", "frequency_Hz", ns.frequency_Hz),
+                                      duties, _duration("--duration-s", ns.duration_s, p)))
 
 
 def _regime_map(ns) -> int:
     from . import studies
 
     p = _load(ns)
-    v0, v1, nv = ns.voltages_kV
-    d0, d1, nd = ns.duties
-    return _report(studies.regime_map(p, ns.out, np.linspace(v0, v1, int(nv)) * 1e3,
-                                      np.linspace(d0, d1, int(nd)), ns.frequency_Hz,
-                                      ns.duration_s))
+    v0, v1, nv = (_arg("--voltages-kV", "drive", "voltage_kV", x) for x in ns.voltages_kV)
+    d0, d1 = (_arg("--duties", "drive", "duty", x) for x in ns.duties[:2])
+    nv, nd = _count("--voltages-kV N", nv), _count("--duties N", ns.duties[2])
+    if nv * nd > MAX_POINTS:
+        raise CaseError("--voltages-kV N × --duties N", nv * nd, f"at most {MAX_POINTS} simulations")
+    return _report(studies.regime_map(p, ns.out, np.linspace(v0, v1, nv) * 1e3,
+                                      np.linspace(d0, d1, nd),
+                                      _arg("--frequency-Hz", "drive", "frequency_Hz", ns.frequency_Hz),
+                                      _duration("--duration-s", ns.duration_s, p)))
 
 
 def _fill_sweep(ns) -> int:
     from . import studies
 
     p = _load(ns)
-    vols = np.linspace(*ns.volumes_mL[:2], int(ns.volumes_mL[2]))
-    return _report(studies.fill_sweep(p, ns.out, vols, ns.voltage_kV * 1e3))
+    v0, v1, n = ns.volumes_mL
+    if not all(math.isfinite(x) and x > 0 for x in (v0, v1)):
+        raise CaseError("--volumes-mL", [v0, v1], "finite volumes > 0 mL")
+    vols = np.linspace(v0, v1, _count("--volumes-mL N", n))
+    return _report(studies.fill_sweep(p, ns.out, vols, _arg("--voltage-kV", "drive", "voltage_kV", ns.voltage_kV) * 1e3))
 
 
 def add_ring_parser(subparsers):

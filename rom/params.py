@@ -321,4 +321,6 @@ def load_params(path=None, pump_table=None) -> RobotParams:
         raise CaseError("params", str(path), "an existing TOML file") from None
     except tomllib.TOMLDecodeError as exc:
         raise CaseError("params", str(path), "valid TOML", hint=str(exc)) from None
+    except (OSError, UnicodeDecodeError, ValueError) as exc:  # directory, permissions, binary, NUL in the name
+        raise CaseError("params", str(path), "a readable TOML file", hint=type(exc).__name__) from None
     return params_from_dict(raw, base_dir=path.parent, pump_table=pump_table, source=str(path))

@@ -8,6 +8,7 @@ kV and mL/min: a CSV with columns ``voltage_kV,pressure_Pa,flow_rate_mL_min``
 from __future__ import annotations
 
 import csv
+import io
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -83,7 +84,11 @@ def load_pump_table(path, pairs: int = 10) -> PumpCurve:
     key = "pump.table"
     if not path.is_file():
         raise CaseError(key, str(path), "an existing CSV file")
-    with path.open(newline="", encoding="utf-8") as fh:
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise CaseError(key, str(path), "a readable CSV file", hint=type(exc).__name__) from None
+    with io.StringIO(text, newline="") as fh:
         reader = csv.DictReader(row for row in fh if not row.lstrip().startswith("#"))
         missing = [c for c in CSV_COLUMNS if c not in (reader.fieldnames or [])]
         if missing:
@@ -98,6 +103,8 @@ def load_pump_table(path, pairs: int = 10) -> PumpCurve:
     data = np.array(rows, dtype=float).reshape(-1, 3)
     if len(data) < 2:
         raise CaseError(key, str(path), "at least two rows")
+    if not np.isfinite(data).all():
+        raise CaseError(key, str(path), "finite numbers in every row", hint="nan or inf found")
     data = data[np.argsort(data[:, 0])]
     if np.any(np.diff(data[:, 0]) <= 0) or data[0, 0] < 0:
         raise CaseError(key, str(path), "distinct, non-negative voltages")
