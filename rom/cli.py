@@ -153,7 +153,11 @@ def _fill_sweep(ns) -> int:
 def add_ring_parser(subparsers):
     """Add the ``ring`` command (with its four sub-commands) to ``subparsers``."""
     ring = subparsers.add_parser("ring", help="reduced-order model of the rolling ring robot",
-                                 description="Reduced-order ring-robot model (docs/ring_model.md).")
+                                 description="Reduced-order ring-robot model (docs/ring_model.md).",
+                                 epilog="examples:\n" + "\n".join(
+                                     "  " + EXAMPLES[k].removeprefix("example: ").replace("python -m rom ", "ehdflow ")
+                                     for k in ("simulate", "duty-sweep", "regime-map", "fill-sweep")),
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = ring.add_subparsers(dest="ring_command", required=True)
     fmt = argparse.RawDescriptionHelpFormatter
 

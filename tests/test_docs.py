@@ -127,3 +127,37 @@ def test_mkdocs_nav_covers_the_pages():
     listed = set(re.findall(r"([\w/]+\.md)", text))
     for page in (ROOT / "docs").glob("*.md"):
         assert page.name in listed or f"/{page.name}" in listed, f"{page.name} is not in mkdocs.yml"
+
+
+def _subcommand_parsers():
+    """(name, parser) for ``ehdflow`` and every sub-command, nested ones (``ring simulate``) included."""
+    import argparse
+
+    from ehdflow.cli import build_parser
+
+    found = []
+
+    def walk(name, parser):
+        found.append((name, parser))
+        for action in parser._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                for sub, p in action.choices.items():
+                    walk(f"{name} {sub}", p)
+
+    walk("ehdflow", build_parser())
+    return found
+
+
+NO_EXAMPLES_YET = {"ehdflow models", "ehdflow case-reference"}  # their parsers live in ehdflow/cli.py
+
+
+@pytest.mark.parametrize("name,parser", [
+    pytest.param(n, p, id=n, marks=[pytest.mark.xfail(reason="no examples in cli.py yet", strict=False)]
+                 if n in NO_EXAMPLES_YET else [])
+    for n, p in _subcommand_parsers()])
+def test_help_lists_examples(name, parser):
+    """`ehdflow --help` and every sub-command's --help show at least one example command line."""
+    text = parser.format_help()
+    assert re.search(r"^examples?:", text, re.MULTILINE), f"{name} --help has no example"
+    assert re.search(r"^(\s+|examples?: )(ehdflow|python -m rom) ", text, re.MULTILINE), \
+        f"{name} --help has no example command"
