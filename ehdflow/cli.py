@@ -79,9 +79,12 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--quick", action="store_true", help="coarse sweep and short simulations (< 2 min)")
     q.add_argument("--workers", type=int, default=None, help="local worker processes for the pump curves")
     q.set_defaults(func=_cmd_reproduce)
-    m = sub.add_parser("models", help="list the charge models ([electric] model = ...)")
+    m = sub.add_parser("models", help="list the charge models ([electric] model = ...)",
+                       epilog="example:\n  ehdflow models", formatter_class=argparse.RawDescriptionHelpFormatter)
     m.set_defaults(func=_cmd_models)
-    c = sub.add_parser("case-reference", help="print the case-file reference (Markdown)")
+    c = sub.add_parser("case-reference", help="print the case-file reference (Markdown)",
+                       epilog="example:\n  ehdflow case-reference > docs/case_reference.md",
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
     c.set_defaults(func=_cmd_reference)
     from .pumpcurve.cli import add_pump_parsers
 
@@ -118,6 +121,11 @@ def main(argv=None) -> int:
         return 2
     except BrokenPipeError:
         return 0
+    except OSError as exc:  # e.g. --out names an existing file, a read-only or full disk
+        where = f" ({exc.filename})" if getattr(exc, "filename", None) else ""
+        print(f"ehdflow: error: {exc.strerror or exc}{where}: choose another output path or check permissions",
+              file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("ehdflow: interrupted", file=sys.stderr)
         return 130

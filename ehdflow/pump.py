@@ -106,6 +106,10 @@ def pair_pump_point(problem, case, voltage: float, model, state=None) -> PumpPoi
         "electric_reynolds": abs(pc.mean_velocity) / drift if drift > 0 else float("inf"),
         "coupling": case.flow.coupling,
     }
+    # With one-way coupling the charge ignores the flow, so the mechanical power f·u can exceed the
+    # electrical power VI once the flow outruns the ion drift (the ratio of the two is ~Re_E):
+    # flag the point rather than report an efficiency that violates energy conservation.
+    scalars["one_way_adequate"] = bool(case.flow.coupling == "two_way" or scalars["electric_reynolds"] < 0.1)
     if history:
         scalars["two_way_change_dp0"] = (dp0 - one_way[0]) / one_way[0] if one_way[0] else float("nan")
         scalars["two_way_change_Q0"] = (q0 - one_way[1]) / one_way[1] if one_way[1] else float("nan")

@@ -148,7 +148,7 @@ def _subcommand_parsers():
     return found
 
 
-NO_EXAMPLES_YET = {"ehdflow models", "ehdflow case-reference"}  # their parsers live in ehdflow/cli.py
+NO_EXAMPLES_YET: set = set()
 
 
 @pytest.mark.parametrize("name,parser", [

@@ -367,8 +367,6 @@ def test_breakdown_voltage_spec_cannot_hang(base_dir):
         assert rc == 2 and "--voltages-kV" in se, se
 
 
-@pytest.mark.xfail(reason="--out naming an existing file: OSError escapes; needs a catch in ehdflow/cli.py main()",
-                   strict=False)
 @pytest.mark.parametrize("command", ["run", "pump-curve", "breakdown"])
 def test_out_is_an_existing_file(base_dir, command):
     d, _, _ = _workdir(base_dir)

@@ -121,8 +121,8 @@ def pair_characteristic(grid, rho: float, mu: float, body_force=None, solid=None
         blocked = solve_steady_flow(grid, rho, mu, pressure_gradient=g, initial=sol, **kw)
         q = blocked.flow_rate
         history.append(abs(q) / abs(q0))
-        if abs(q) <= flow_tol * abs(q0):
-            break
+        if abs(q) <= flow_tol * abs(q0) or abs(q) <= 1e-13 * abs(conductance * g):
+            break  # converged, or |Q| at the round-off of the pressure-driven flow (a force-free cell)
         slope = (q - q_prev) / (g - g_prev) if g != g_prev else conductance
         if slope == 0.0 or not np.isfinite(slope):
             slope = conductance  # a flat secant (e.g. identical solves): fall back to the Stokes conductance

@@ -44,6 +44,7 @@ def _point_record(case, problem, pt, voltage) -> dict:
         "peak_field_V_m": pt.electric.peak_field,
         "wall_time_s": pt.wall_time,
         "coupling": s["coupling"],
+        "one_way_adequate": s["one_way_adequate"],
         "two_way_change_dp0": s.get("two_way_change_dp0"),
         "two_way_change_Q0": s.get("two_way_change_Q0"),
     }
