@@ -113,6 +113,9 @@ def pair_characteristic(grid, rho: float, mu: float, body_force=None, solid=None
     conductance = solve_steady_flow(grid, 0.0, mu, solid=solid, pressure_gradient=1.0, tol=tol).flow_rate
     g_prev, q_prev, sol = 0.0, q0, free
     g = -q0 / conductance
+    # round-off level of a flow rate: the Poiseuille flow of the largest body force and of the gradient g
+    fmax = 0.0 if body_force is None else float(np.nanmax(np.abs(np.nan_to_num(np.asarray(body_force[0])))))
+    floor = 1e-12 * (fmax * h ** 3 / mu + abs(conductance * g))
     history = [abs(q0)]
     for _ in range(max_secant):
         if q0 == 0.0:
@@ -121,8 +124,8 @@ def pair_characteristic(grid, rho: float, mu: float, body_force=None, solid=None
         blocked = solve_steady_flow(grid, rho, mu, pressure_gradient=g, initial=sol, **kw)
         q = blocked.flow_rate
         history.append(abs(q) / abs(q0))
-        if abs(q) <= flow_tol * abs(q0) or abs(q) <= 1e-13 * abs(conductance * g):
-            break  # converged, or |Q| at the round-off of the pressure-driven flow (a force-free cell)
+        if abs(q) <= flow_tol * abs(q0) or abs(q) <= floor:
+            break  # converged, or |Q| at the round-off of the forcing (a nearly force-free cell)
         slope = (q - q_prev) / (g - g_prev) if g != g_prev else conductance
         if slope == 0.0 or not np.isfinite(slope):
             slope = conductance  # a flat secant (e.g. identical solves): fall back to the Stokes conductance
