@@ -96,15 +96,18 @@ def run_case(case: Case, out_dir, log=print, allow_breakdown: bool = False) -> d
                         f"{message}; pass --allow-breakdown to solve anyway")
     if verdict != "safe":
         log(f"  WARNING: {message}")
-    problem, result = solve_case(case)
-    g = problem.grid
-    log(f"  grid {g.nx} x {g.ny} cells, electric solve {time.perf_counter() - t0:.2f} s")
     point = None
     if case.flow.enabled:
         from .pump import pair_pump_point
 
+        problem = build_problem(case)
         point = pair_pump_point(problem, case, V, get_model(case.electric.model))
         result = point.electric
+    else:
+        problem, result = solve_case(case)
+    g = problem.grid
+    log(f"  grid {g.nx} x {g.ny} cells, solved in {time.perf_counter() - t0:.2f} s")
+    if point is not None:
         log(f"  flow ({case.flow.coupling}): blocked pressure rise {point.scalars['blocked_pressure_rise_Pa']:.4g} Pa, "
             f"free flow {point.scalars['free_flow_rate_per_pair_mL_min']:.4g} mL/min per pair, "
             f"Re {point.scalars['reynolds_height']:.3g}")
