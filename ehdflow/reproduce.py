@@ -171,7 +171,8 @@ def _table(cal, fp, fq, study, model, ring) -> list:
              "(charge.injection_law = 'linear_onset')", rel=False),
         _row("eq. 9 flow coefficient a (Q = aV² + bV)", 0.0076, fq.a, "mL/(min·kV²)",
              f"after calibrating C_q = {cal.Cq.value:.4g} (paper 11): the periodic pair cell's free flow has no "
-             "external load, the paper's flow was measured through its test loop"),
+             "external load, the paper's flow was measured through its test loop; and with one-way coupling the "
+             "free flow outruns the ion drift (electric Reynolds number >= 0.1), so Q0 is an upper estimate"),
         _row("eq. 9 flow coefficient b", 0.0167, fq.b, "mL/(min·kV)", "as for a", rel=False),
         _row("C_p", 15.0, cal.Cp.value, "", "fitted to eqs. 8-9 sampled at the ehdflow voltages; C = 10 "
              "injection strength is an assumption (no supplement data)"),
