@@ -19,7 +19,7 @@ def colour_of(i, j, nx, periodic):
     return (i + j) % 2
 
 
-@njit(cache=True, parallel=False)
+@njit(cache=True)
 def apply_operator(cx, cy, diag, x, periodic, out):
     nx, ny = x.shape
     for i in range(nx):
@@ -35,24 +35,17 @@ def apply_operator(cx, cy, diag, x, periodic, out):
     return out
 
 
-@njit(cache=True, parallel=False)
+@njit(cache=True)
 def residual(cx, cy, diag, x, b, periodic, out):
     """out = b - A x."""
-    nx, ny = x.shape
-    for i in range(nx):
-        im = i - 1 if i > 0 else (nx - 1 if periodic else 0)
-        ip = i + 1 if i < nx - 1 else (0 if periodic else nx - 1)
-        for j in range(ny):
-            s = diag[i, j] * x[i, j] - cx[i, j] * x[im, j] - cx[i + 1, j] * x[ip, j]
-            if j > 0:
-                s -= cy[i, j] * x[i, j - 1]
-            if j < ny - 1:
-                s -= cy[i, j + 1] * x[i, j + 1]
-            out[i, j] = b[i, j] - s
+    apply_operator(cx, cy, diag, x, periodic, out)
+    fo, fb = out.ravel(), b.ravel()
+    for i in range(fo.size):
+        fo[i] = fb[i] - fo[i]
     return out
 
 
-@njit(cache=True, parallel=False)
+@njit(cache=True)
 def _relax_colour(cx, cy, diag, x, b, periodic, colour):
     nx, ny = x.shape
     for i in range(nx):
@@ -91,7 +84,7 @@ def restrict_sum(r, fx, fy, out):
     return out
 
 
-@njit(cache=True, parallel=False)
+@njit(cache=True)
 def prolong_add(ec, fx, fy, x):
     """x[i, j] += ec[i // fx, j // fy] (piecewise-constant prolongation)."""
     nx, ny = x.shape
