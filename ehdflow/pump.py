@@ -27,6 +27,9 @@ from .errors import ConvergenceError
 from .flow import pair_characteristic
 
 
+ONE_WAY_RE_E = 0.05  # measured: two-way coupling changed dp0 by -3 % at Re_E = 0.056 (tests/test_coupling.py)
+
+
 @dataclass(eq=False)
 class PumpPoint:
     """Pair-cell pump characteristic at one voltage (SI, per pair; per unit depth where 2D)."""
@@ -109,7 +112,7 @@ def pair_pump_point(problem, case, voltage: float, model, state=None) -> PumpPoi
     # With one-way coupling the charge ignores the flow, so the mechanical power f·u can exceed the
     # electrical power VI once the flow outruns the ion drift (the ratio of the two is ~Re_E):
     # flag the point rather than report an efficiency that violates energy conservation.
-    scalars["one_way_adequate"] = bool(case.flow.coupling == "two_way" or scalars["electric_reynolds"] < 0.1)
+    scalars["one_way_adequate"] = bool(case.flow.coupling == "two_way" or scalars["electric_reynolds"] < ONE_WAY_RE_E)
     if history:
         scalars["two_way_change_dp0"] = (dp0 - one_way[0]) / one_way[0] if one_way[0] else float("nan")
         scalars["two_way_change_Q0"] = (q0 - one_way[1]) / one_way[1] if one_way[1] else float("nan")
@@ -120,7 +123,11 @@ def _merge(pc_free, pc_blocked):
     """Characteristic with Q₀ from the free-flow solve and Δp₀ from the blocked one (two-way)."""
     from dataclasses import replace
 
-    return replace(pc_free, blocked_pressure_rise=pc_blocked.blocked_pressure_rise,
-                   blocked_pressure_gradient=pc_blocked.blocked_pressure_gradient,
-                   blocked_flow=pc_blocked.blocked_flow,
-                   pressure_rises=np.linspace(0.0, pc_blocked.blocked_pressure_rise, pc_free.pressure_rises.size))
+    rises = np.linspace(0.0, pc_blocked.blocked_pressure_rise, pc_free.pressure_rises.size)
+    dp0 = pc_blocked.blocked_pressure_rise
+    line = pc_free.free_flow_rate * (1.0 - rises / dp0) if dp0 else np.full(rises.size, pc_free.free_flow_rate)
+    # Q0 and dp0 come from two different charge states: the line between them is an interpolation,
+    # so no curvature is claimed for it
+    return replace(pc_free, blocked_pressure_rise=dp0, blocked_pressure_gradient=pc_blocked.blocked_pressure_gradient,
+                   blocked_flow=pc_blocked.blocked_flow, pressure_rises=rises, flow_rates=line,
+                   linearity_deviation=float("nan"))

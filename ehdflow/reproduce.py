@@ -61,7 +61,9 @@ def _pump_curves(out: Path, quick: bool, workers, log):
     if not res.ok:
         from .errors import EhdflowError
 
-        raise EhdflowError("pump curves failed: " + "; ".join(str(f.get("error")) for f in res.failures.values()))
+        from .pumpcurve.cli import _failure_text
+
+        raise EhdflowError("pump curves failed: " + "; ".join(_failure_text(f) for f in res.failures.values()))
     from .pumpcurve.cli import _combined_plot
 
     _combined_plot(out / "pump_curves", [(t.label, res.results[t.key]) for t in tasks])
@@ -172,7 +174,7 @@ def _table(cal, fp, fq, study, model, ring) -> list:
         _row("eq. 9 flow coefficient a (Q = aV² + bV)", 0.0076, fq.a, "mL/(min·kV²)",
              f"after calibrating C_q = {cal.Cq.value:.4g} (paper 11): the periodic pair cell's free flow has no "
              "external load, the paper's flow was measured through its test loop; and with one-way coupling the "
-             "free flow outruns the ion drift (electric Reynolds number >= 0.1), so Q0 is an upper estimate"),
+             "free flow outruns the ion drift (electric Reynolds number >= 0.05), so Q0 is an upper estimate"),
         _row("eq. 9 flow coefficient b", 0.0167, fq.b, "mL/(min·kV)", "as for a", rel=False),
         _row("C_p", 15.0, cal.Cp.value, "", "fitted to eqs. 8-9 sampled at the ehdflow voltages; C = 10 "
              "injection strength is an assumption (no supplement data)"),

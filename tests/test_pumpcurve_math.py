@@ -78,3 +78,13 @@ def test_calibration_recovers_known_factors():
 def test_calibration_rejects_out_of_range_measurements():
     with pytest.raises(CaseError, match="simulated range"):
         calibrate_factors(V, P_PAPER, Q_PAPER, np.array([0.5, 12.0]), np.ones(2), np.ones(2))
+
+
+def test_sweep_voltages_include_the_maximum_and_never_exceed_it():
+    from ehdflow.pumpcurve import PumpSection
+
+    np.testing.assert_allclose(PumpSection(voltage_min_kV=1, voltage_max_kV=2, voltage_step_kV=0.6).voltages(),
+                               [1000, 1600, 2000])
+    np.testing.assert_allclose(PumpSection().voltages(), np.arange(1, 12) * 1e3)
+    with pytest.raises(CaseError, match="at least 2 voltages"):
+        PumpSection(voltage_min_kV=3, voltage_max_kV=3).voltages()

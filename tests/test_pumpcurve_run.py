@@ -47,8 +47,8 @@ def test_resumed_curve_recomputes_nothing(tmp_path, monkeypatch):
     curve.compute_levels(finer, [0], tmp_path)
     assert [a[2] for a in calls] == [1500.0, 2500.0]
     # a physical change recomputes
-    curve.compute_levels(load_case(CASE, ["pump.voltage_max_kV=1", "liquid.viscosity_Pa_s=2e-3"]), [0], tmp_path)
-    assert len(calls) == 3
+    curve.compute_levels(load_case(CASE, ["pump.voltage_max_kV=2", "liquid.viscosity_Pa_s=2e-3"]), [0], tmp_path)
+    assert len(calls) == 4
 
 
 def test_pump_curve_command_writes_labelled_outputs(tmp_path):

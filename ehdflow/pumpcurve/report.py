@@ -47,7 +47,7 @@ def curve_summary(case, rows, wall_time: float) -> dict:
         "not estimated: set [pump] grid_study = true (or --grid-study) for Richardson/GCI per point",
         "breakdown_marked": [r["voltage_kV"] for r in rows if r.get("breakdown_verdict") not in (None, "safe")],
         "one_way_coupling_inadequate_at_kV": [r["voltage_kV"] for r in rows if r.get("one_way_adequate") is False],
-        "coupling_note": "one_way_adequate is false where the electric Reynolds number U0/(K V/G) >= 0.1: the "
+        "coupling_note": "one_way_adequate is false where the electric Reynolds number U0/(K V/G) >= 0.05: the "
                          "charge is not convected although the flow outruns the ion drift, so Q0 (and the "
                          "efficiency, which can then exceed 1) are upper estimates; use flow.coupling = "
                          "'two_way' or a load that limits the flow",

@@ -39,7 +39,14 @@ class PumpSection:
         if self.voltage_max_kV < self.voltage_min_kV:
             raise CaseError("pump.voltage_max_kV", self.voltage_max_kV, f">= pump.voltage_min_kV = "
                             f"{self.voltage_min_kV:g} kV")
-        n = int(round((self.voltage_max_kV - self.voltage_min_kV) / self.voltage_step_kV)) + 1
+        span = (self.voltage_max_kV - self.voltage_min_kV) / self.voltage_step_kV
+        n = int(np.floor(span + 1e-9)) + 1
         if n > 1000:
             raise CaseError("pump.voltage_step_kV", self.voltage_step_kV, "a step giving at most 1000 voltages")
-        return np.linspace(self.voltage_min_kV, self.voltage_min_kV + (n - 1) * self.voltage_step_kV, n) * 1e3
+        kv = self.voltage_min_kV + self.voltage_step_kV * np.arange(n)
+        if kv[-1] < self.voltage_max_kV - 1e-9 * self.voltage_step_kV:
+            kv = np.append(kv, self.voltage_max_kV)  # the maximum is always included, never exceeded
+        if kv.size < 2:
+            raise CaseError("pump.voltage_max_kV", self.voltage_max_kV,
+                            f"> pump.voltage_min_kV = {self.voltage_min_kV:g} kV (a curve needs at least 2 voltages)")
+        return kv * 1e3
