@@ -10,7 +10,6 @@ section.key=value`` overrides are applied last, with the same checks.
 from __future__ import annotations
 
 import copy
-import dataclasses
 import hashlib
 import json
 import tomllib
@@ -203,5 +202,3 @@ def case_reference_markdown() -> str:
 
     return reference_markdown(SECTIONS)
 
-
-_ = dataclasses

@@ -28,11 +28,9 @@ class _Level:
     diag: np.ndarray
     periodic: bool
     r: np.ndarray = field(init=False)
-    e: np.ndarray = field(init=False)
 
     def __post_init__(self):
         self.r = np.zeros_like(self.diag)
-        self.e = np.zeros_like(self.diag)
 
 
 def anisotropy(cx, cy) -> float:

@@ -16,7 +16,6 @@ import base64
 import glob
 import html
 import math
-import shutil
 import time
 from pathlib import Path
 
@@ -214,7 +213,7 @@ def _fmt(x):
 
 
 def _markdown(rows, figures, meta) -> str:
-    lines = [f"# ehdflow reproduction of the seed paper", "",
+    lines = ["# ehdflow reproduction of the seed paper", "",
              f"ehdflow {meta['version']}, {meta['mode']} run, {meta['wall_time_s']:.0f} s. "
              "Corrections to the paper: docs/theory.md and REFERENCE.md §2.", "",
              "| quantity | paper | ehdflow | difference | unit | comment |", "|---|---|---|---|---|---|"]
@@ -285,5 +284,3 @@ def reproduce(out_dir, quick: bool = False, workers=None, log=print) -> dict:
     log(f"wrote {out / 'report.md'} and {out / 'report.html'} ({meta['wall_time_s']:.0f} s)")
     return summary
 
-
-_ = shutil

@@ -12,7 +12,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import tomllib
-import typing
 
 from .errors import CaseError
 
@@ -131,5 +130,3 @@ def reference_markdown(sections: dict) -> str:
         out.append("")
     return "\n".join(out)
 
-
-_ = typing  # keep import for forward references in annotations

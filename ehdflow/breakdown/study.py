@@ -8,7 +8,6 @@ import math
 import time
 from dataclasses import dataclass
 
-import numpy as np
 
 from .._version import __version__
 from ..errors import CaseError
@@ -201,5 +200,3 @@ def recommend(per_case: list, model: BreakdownModel, margin: float, target_kV: f
 def breakdown_thresholds(margin: float) -> dict:
     return thresholds(margin)
 
-
-_ = np
