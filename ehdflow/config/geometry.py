@@ -1,4 +1,4 @@
-"""The ``[geometry]`` case section: one periodic electrode-pair cell, lengths in mm."""
+"""The ``[geometry]`` case section: the periodic cell of one (or ``pairs_per_cell``) electrode pairs, lengths in mm."""
 
 from __future__ import annotations
 
@@ -37,6 +37,8 @@ class GeometrySection:
                                  "(90 = square edge; < 90 bevelled, needs thickness > 0)",
                                  lo=10.0, hi=90.0)
     pairs: int = meta(10, "", "number of electrode pairs of the pump", lo=1, hi=10000)
+    pairs_per_cell: int = meta(1, "", "electrode pairs in one periodic cell of the solve (in series, the "
+                               "one-pair cell repeated); outputs stay per pair", lo=1, hi=4)
     depth_mm: float = meta(8.0, "mm", "electrode overlap, the third dimension of the 2D section",
                            lo=0.0, hi=1000.0, lo_open=True)
     electrode_length_mm: float = meta(10.0, "mm", "electrode finger length (informational)", lo=0.0,

@@ -30,6 +30,7 @@ from ehdflow.coupled.newton import CoupledInfo, newton_steady
 from ehdflow.coupled.stability import leading_eigenvalues
 from ehdflow.coupled.system import CoupledSystem
 from ehdflow.coupled.transient import time_average
+from ehdflow.domain.problem import per_pair
 from ehdflow.errors import ConvergenceError
 
 BRANCHES = ("free", "loaded", "blocked")
@@ -171,13 +172,13 @@ class CoupledPair:
     # ---- a whole point ------------------------------------------------------
     def observe(self, branch):
         sysm = self.system
-        L = self.problem.grid.length
+        L = self.problem.pair_length  # Δp per pair: −G × the pair length (the cell may hold several pairs)
         if branch == "free":
             return lambda x: sysm.flow_rate(x)
         return lambda x: -float(x[sysm.ig]) * L
 
     def solve_state(self, branch, voltage) -> CoupledState:
-        L = self.problem.grid.length
+        L = self.problem.pair_length
         notes = []
         try:
             x, info = self.steady(branch, voltage)
@@ -214,7 +215,7 @@ class CoupledPair:
         if branch == "blocked":
             q = 0.0
         return CoupledState(branch, voltage, x, info, q, dp, state, growth, freq, average,
-                            power_balance(sysm, x, voltage), notes)
+                            per_pair(self.problem, power_balance(sysm, x, voltage)), notes)
 
     def _average(self, branch, voltage, x, vec, freq):
         sysm = self.system

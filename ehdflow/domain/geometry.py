@@ -13,6 +13,17 @@ along the channel by the gap.
 Asymmetric widths (``emitter_width_mm != collector_width_mm``) and
 bevelled/inclined electrode faces (``face_angle_deg < 90`` with a raised
 electrode) combine with either arrangement.
+
+Multi-pair cells
+----------------
+``pairs_per_cell = N`` (1-4) lays N identical pairs in series in one periodic
+cell of length N·L₁ (L₁ the one-pair length); the grid is the one-pair grid
+repeated N times, so a state that repeats every pair is the one-pair state
+exactly. Every emitter carries the tag ``EMITTER`` and every collector
+``COLLECTOR``: electrode currents and forces summed over the cell are N times
+the per-pair ones, and the pressure rise across the cell is N·Δp_pair. Per-pair
+outputs divide by :attr:`PairGeometry.pairs_per_cell` (the pressure through
+:attr:`PairGeometry.pair_length`); the flow rate Q' is the same.
 """
 
 from __future__ import annotations
@@ -89,7 +100,18 @@ class PairGeometry:
     def depth(self) -> float:
         return self.section.depth_mm * MM
 
+    @property
+    def pairs_per_cell(self) -> int:
+        """Electrode pairs in the periodic cell (``geometry.pairs_per_cell``)."""
+        return int(self.section.pairs_per_cell)
+
+    @property
+    def pair_length(self) -> float:
+        """Length of one pair [m]: the cell length over ``pairs_per_cell``."""
+        return self.length / self.pairs_per_cell
+
     def electrode(self, tag: int) -> Electrode:
+        """The first electrode with ``tag`` (the one of the first pair in a multi-pair cell)."""
         return next(e for e in self.electrodes if e.tag == tag)
 
     def separations(self) -> dict:
@@ -157,11 +179,18 @@ def build_pair_geometry(g: GeometrySection) -> PairGeometry:
                             "the bevelled faces would meet: raise face_angle_deg or the width")
     L = we + G + wc + S
     x_e0 = 0.5 * S
-    emitter = Electrode(EMITTER, "bottom", x_e0, x_e0 + we, t, theta)
     x_c0 = x_e0 + we + G
     wall = "bottom" if g.arrangement == "coplanar" else "top"
-    collector = Electrode(COLLECTOR, wall, x_c0, x_c0 + wc, t, theta)
-    return PairGeometry(g, h, L, (emitter, collector))
+    n = int(g.pairs_per_cell)
+    if n > g.pairs:
+        raise CaseError("geometry.pairs_per_cell", n, f"<= geometry.pairs = {g.pairs}",
+                        "a cell cannot hold more pairs than the pump has")
+    electrodes = []
+    for k in range(n):  # pair k shifted by k·L: emitter, collector, next emitter, ...
+        o = k * L
+        electrodes += [Electrode(EMITTER, "bottom", o + x_e0, o + x_e0 + we, t, theta),
+                       Electrode(COLLECTOR, wall, o + x_c0, o + x_c0 + wc, t, theta)]
+    return PairGeometry(g, h, n * L, tuple(electrodes))
 
 
 @dataclass(frozen=True, eq=False)
@@ -221,13 +250,17 @@ def pair_grid(geom: PairGeometry, h_min: float, h_max: float, growth: float,
               flow: bool = False) -> StructuredGrid:
     """Graded grid of the pair cell: faces at every electrode edge, refined towards them.
 
-    With ``max_cells`` the size of the refined grid is checked (``check_grid_budget``) before it is built.
+    A multi-pair cell gets the one-pair x faces repeated ``pairs_per_cell``
+    times (identical cells in every pair). With ``max_cells`` the size of the
+    refined grid is checked (``check_grid_budget``) before it is built.
     """
-    xs = [0.0, geom.length]
+    n_pairs = getattr(geom, "pairs_per_cell", 1)
+    L1 = geom.length / n_pairs
+    xs = [0.0, L1]
     refine_x = []
     ys = [0.0, geom.height]
     refine_y = [0.0, geom.height]
-    for e in geom.electrodes:
+    for e in geom.electrodes[:2]:  # the first pair: the others repeat it
         xs += [e.x0, e.x1, e.x0 + e.bevel, e.x1 - e.bevel]
         refine_x += [e.x0 + e.bevel, e.x1 - e.bevel]
         if e.thickness > 0:
@@ -237,6 +270,8 @@ def pair_grid(geom: PairGeometry, h_min: float, h_max: float, growth: float,
     if max_cells is not None and max(geom.length, geom.height) / h_min > max_cells:  # even one row is too long
         check_grid_budget(int(max(geom.length, geom.height) / h_min), max_cells, flow)
     xf = graded_faces(xs, refine_x, h_min, h_max, growth)
+    if n_pairs > 1:
+        xf = np.concatenate([xf[:-1] + k * L1 for k in range(n_pairs)] + [[geom.length]])
     yf = graded_faces(ys, refine_y, h_min, h_max, growth)
     if max_cells is not None:
         check_grid_budget((len(xf) - 1) * (len(yf) - 1) * 4 ** int(refine), max_cells, flow)
@@ -285,8 +320,10 @@ def check_gap_resolution(geom: PairGeometry, grid: StructuredGrid, min_cells: in
                         f"small enough for at least {min_cells} cells across the "
                         f"{geom.section.gap_mm:g} mm gap", f"only {n} cells span it")
     if geom.section.pairs > 1:
-        a, b = c.x1 - c.bevel, e.x0 + e.bevel  # the spacing wraps round the periodic cell
-        n = int(np.count_nonzero(grid.xc > a) + np.count_nonzero(grid.xc < b))
+        # from the first collector to the next emitter, one pair length on (wrapping round a one-pair cell)
+        a, b = c.x1 - c.bevel, e.x0 + e.bevel + geom.pair_length
+        s = np.mod(grid.xc - a, grid.length)
+        n = int(np.count_nonzero((s > 0) & (s < b - a)))
         if n < min_cells:
             raise CaseError("grid.h_max_mm", float(grid.dx.max() / MM),
                             f"small enough for at least {min_cells} cells across the "

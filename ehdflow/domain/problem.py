@@ -31,6 +31,21 @@ class PairProblem:
     grid: StructuredGrid
     tags: GridTags
 
+    @property
+    def pairs_per_cell(self) -> int:
+        """Electrode pairs in the periodic cell (1 unless ``geometry.pairs_per_cell`` says more).
+
+        Quantities summed over the cell (currents, forces, powers, the pressure
+        rise across it) are this many times the per-pair ones; divide by it
+        for per-pair outputs. The flow rate Q' is the same.
+        """
+        return int(getattr(self.geometry, "pairs_per_cell", 1))
+
+    @property
+    def pair_length(self) -> float:
+        """Length of one pair [m]: Δp_pair = −G · pair_length."""
+        return self.grid.length / self.pairs_per_cell
+
     def electrode_bc(self, voltage: float) -> DirichletData:
         """Dirichlet data for the potential: emitter at ``voltage`` [V], collector at 0 V."""
         volts = {EMITTER: voltage, COLLECTOR: 0.0}
@@ -46,6 +61,23 @@ class PairProblem:
             bottom=values(self.tags.bottom), top=values(self.tags.top),
             left=np.full(ny, np.nan), right=np.full(ny, np.nan), fixed=values(self.tags.solid),
             bottom_tag=self.tags.bottom, top_tag=self.tags.top, fixed_tag=self.tags.solid)
+
+
+#: endings of the keys of a result dictionary that sum over the cell (per unit depth): W/m, A/m, N/m
+EXTENSIVE_SUFFIXES = ("_W_m", "_A_m", "_N_m")
+
+
+def per_pair(problem, values: dict) -> dict:
+    """``values`` with every cell-summed entry (key ending in ``EXTENSIVE_SUFFIXES``) divided by the pairs in the cell.
+
+    For a power balance or a force integral of a multi-pair cell; ratios and
+    other entries are kept. One-pair cells (and problems without the notion)
+    return the values unchanged.
+    """
+    n = int(getattr(problem, "pairs_per_cell", 1))
+    if n == 1:
+        return values
+    return {k: (v / n if k.endswith(EXTENSIVE_SUFFIXES) else v) for k, v in values.items()}
 
 
 def build_problem(case: Case, refine_extra: int = 0) -> PairProblem:

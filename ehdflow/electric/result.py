@@ -49,10 +49,10 @@ def force_integrals(problem, fx, fy) -> dict:
 
     The pressure rise of a blocked pair cell is ∫f_x dA / h: the axial body
     force per unit depth divided by the channel height (the cross-section
-    length of the 2D section).
+    length of the 2D section); per pair in a cell of several pairs.
     """
     area = problem.grid.cell_area
     Fx = float(np.sum(fx * area))
     Fy = float(np.sum(fy * area))
     return {"force_x_N_m": Fx, "force_y_N_m": Fy,
-            "electric_pressure_rise_Pa": Fx / problem.geometry.height}
+            "electric_pressure_rise_Pa": Fx / problem.geometry.height / getattr(problem, "pairs_per_cell", 1)}

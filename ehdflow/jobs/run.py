@@ -51,7 +51,8 @@ def summarize(case: Case, problem, result, voltage: float, wall_time: float) -> 
     geom = problem.geometry
     depth, pairs = geom.depth, geom.section.pairs
     currents = {f"{name}_A_per_m": val for name, val in result.currents.items()}
-    currents.update({f"{name}_per_pump_uA": val * depth * pairs / UA for name, val in result.currents.items()})
+    currents.update({f"{name}_per_pump_uA": val * depth * pairs / problem.pairs_per_cell / UA
+                     for name, val in result.currents.items()})
     return {
         "ehdflow_version": __version__,
         "input_hash": case.input_hash(),
@@ -162,7 +163,7 @@ def run_case(case: Case, out_dir, log=print, allow_breakdown: bool = False, warn
     summary["wall_time_s"] = time.perf_counter() - t0
     write_json_atomic(out / "summary.json", summary)
     for name, val in result.currents.items():
-        per_pump = val * problem.geometry.depth * problem.geometry.section.pairs / UA
+        per_pump = val * problem.geometry.depth * problem.geometry.section.pairs / problem.pairs_per_cell / UA
         log(f"  current into {name}: {val:.4e} A/m ({per_pump:.4g} µA per pump)")
     log(f"  peak field {result.peak_field:.4e} V/m at {case.output.peak_field_distance_mm:g} mm from the edges; "
         f"mean V/G {V / problem.geometry.gap:.4e} V/m")

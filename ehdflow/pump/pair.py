@@ -62,7 +62,8 @@ def _characteristic(problem, case, result):
     face = face_coulomb_force(problem.grid, result.phi, result.charge)
     return pair_characteristic(problem.grid, rho, liq.viscosity_Pa_s, None, ~problem.tags.fluid,
                                face_force=face, depth=problem.geometry.depth,
-                               n_points=case.flow.load_points, tol=case.flow.tol)
+                               n_points=case.flow.load_points, tol=case.flow.tol,
+                               pairs_per_cell=problem.pairs_per_cell)
 
 
 def pair_pump_point(problem, case, voltage: float, model, state=None, log=None) -> PumpPoint:
@@ -111,7 +112,7 @@ def pair_pump_point(problem, case, voltage: float, model, state=None, log=None) 
                                    state=pc)
     dp0, q0 = pc.blocked_pressure_rise, pc.free_flow_rate
     geom = problem.geometry
-    current = abs(electric.currents.get("collector", 0.0))  # A/m
+    current = abs(electric.currents.get("collector", 0.0)) / problem.pairs_per_cell  # A/m per pair
     power = voltage * current  # W/m per unit depth
     K = case.liquid.mobility_m2_Vs
     drift = K * voltage / geom.gap
@@ -192,7 +193,7 @@ def coupled_pump_point(problem, case, voltage: float, model, state=None, log=Non
     electric = model.result(problem, case, voltage, ch, xe, un,
                             {"newton_iterations": free.info.iterations, "newton_residuals": free.info.residuals})
     liq = case.liquid
-    L, h = problem.grid.length, problem.grid.height
+    L, h = problem.pair_length, problem.grid.height
     rho = liq.density_kg_m3 if case.flow.inertia else 0.0
 
     def flow_solution(st):
