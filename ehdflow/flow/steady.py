@@ -112,7 +112,10 @@ def solve_steady_flow(grid, rho: float, mu: float, body_force=None, solid=None,
             return make_solution(system, x, params, history, len(history) - 1)
         x0 = np.zeros(system.n_unknowns)
     # Stokes solution (linear: one Newton step), then straight to rho, else continuation in rho
-    x, history, ok = newton_solve(system, x0, 0.0, mu, fu, fv, min(tol, 1e-12), 3, r0, history)
+    # polished towards 1e-12 where round-off allows, but judged against the requested tolerance: on fine
+    # grids the LU round-off floor of the linear Stokes step lies above 1e-12 (2e-12 at 338 x 66 cells)
+    x, history, _ = newton_solve(system, x0, 0.0, mu, fu, fv, min(tol, 1e-12), 3, r0, history)
+    ok = history[-1] <= tol
     if rho == 0.0:
         if ok:
             return make_solution(system, x, params, history, len(history) - 1)
