@@ -26,3 +26,46 @@ def test_uncapped_band_uses_the_observed_order():
 def test_diverging_values_are_not_extrapolated():
     g = grid_convergence(2.0, 1.5, 1.4)   # differences grow on refinement: p < 0
     assert not g.monotone and g.extrapolated == 2.0 and g.band == pytest.approx(3 * 0.5)
+
+
+@pytest.mark.parametrize("p, cap", [(1.0, math.inf), (2.0, math.inf), (1.5, 2.0), (2.0, 1.0), (0.8, 1.0)])
+@pytest.mark.parametrize("c", [0.7, -0.3])
+def test_exact_sequence_of_known_order(p, cap, c):
+    """f(h) = f0 + c h^p on h, h/2, h/4: the observed order is p, the Richardson value is f0 (to round-off),
+    and f0 lies within the GCI band of the finest value (F_s = 1.25; capping at a lower order only widens it)."""
+    f0 = 2.5
+    f = lambda h: f0 + c * h ** p  # noqa: E731
+    g = grid_convergence(f(0.1), f(0.2), f(0.4), order_cap=cap)
+    assert g.monotone
+    assert g.order == pytest.approx(p, rel=1e-10)
+    assert g.extrapolated == pytest.approx(f0, rel=1e-12)
+    err = abs(g.fine - f0)
+    assert err <= g.band
+    # uncapped (or capped above p), the band is exactly F_s times the Richardson error estimate
+    if cap >= p:
+        assert g.band == pytest.approx(1.25 * err, rel=1e-9)
+    else:
+        assert g.band == pytest.approx(1.25 * abs(g.fine - g.medium) / (2.0 ** cap - 1.0), rel=1e-12)
+
+
+def test_refinement_ratio_other_than_two():
+    f = lambda h: 1.0 + 0.4 * h ** 2  # noqa: E731
+    g = grid_convergence(f(1 / 9), f(1 / 3), f(1.0), r=3.0)
+    assert g.order == pytest.approx(2.0, rel=1e-10) and g.extrapolated == pytest.approx(1.0, rel=1e-12)
+
+
+def test_electroconvection_richardson_is_the_same_estimate():
+    """``coupled.electroconvection.richardson`` (coarse → fine, fine_error relative) is a view of grid_convergence."""
+    from ehdflow.coupled.electroconvection import richardson
+
+    f = lambda h: 160.0 - 9.0 * h ** 0.9  # noqa: E731
+    vals = [f(0.4), f(0.2), f(0.1)]
+    r = richardson(vals)
+    g = grid_convergence(vals[2], vals[1], vals[0])
+    assert r["order"] == g.order == pytest.approx(0.9, rel=1e-10)
+    assert r["value"] == g.extrapolated == pytest.approx(160.0, rel=1e-12)
+    assert r["fine_error"] == pytest.approx(abs(vals[2] - 160.0) / 160.0, rel=1e-9)
+    with pytest.raises(ValueError):
+        richardson([1.0, 1.1, 1.05])   # oscillating: no extrapolation
+    with pytest.raises(ValueError):
+        richardson([1.0, 1.0, 1.0])

@@ -33,6 +33,7 @@ derivative (q_L + q_R)/2 and changes nothing else beyond O(δ).
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -42,6 +43,7 @@ import scipy.sparse.linalg as spla
 from scipy.constants import epsilon_0
 
 from ehdflow.coupled.system import CoupledSystem
+from ehdflow.numerics.gci import grid_convergence
 
 __all__ = ["PlateCell", "ScaledLU", "unknown_scales", "plate_cell", "base_state", "base_jacobian", "viscous_split",
            "marginal_viscosity", "leading_eigenvalues", "dominant_growth_rate", "growth_threshold", "plate_threshold",
@@ -264,14 +266,16 @@ def critical_point(ny: int, C: float, ks=(4.6, 5.14, 5.7), nx: int = 16, yf=None
 
 
 def richardson(values, ratio: float = 2.0) -> dict:
-    """Three values on grids refined by ``ratio``: observed order p, extrapolated value, GCI-style error."""
-    f1, f2, f3 = (float(v) for v in values)  # coarse, medium, fine
-    e21, e32 = f2 - f1, f3 - f2
-    if e21 == 0 or e32 == 0 or e32 / e21 <= 0:
+    """Three values on grids refined by ``ratio`` (coarse, medium, fine): observed order p, extrapolated
+    value and its distance from the finest value relative to it, from ``ehdflow.numerics.gci``.
+
+    Raises ValueError unless the three values converge monotonically (no extrapolation is defined then).
+    """
+    coarse, medium, fine = (float(v) for v in values)
+    g = grid_convergence(fine, medium, coarse, r=ratio, p_min=-math.inf)
+    if fine == medium or medium == coarse or not g.monotone:
         raise ValueError(f"no monotone convergence: {values}")
-    p = float(np.log(e21 / e32) / np.log(ratio))
-    ext = f3 + e32 / (ratio ** p - 1.0)
-    return {"order": p, "value": ext, "fine_error": abs(ext - f3) / abs(ext)}
+    return {"order": g.order, "value": g.extrapolated, "fine_error": abs(g.extrapolated - fine) / abs(g.extrapolated)}
 
 
 def backward_euler_growth(cell: PlateCell, x_base, perturbation, dt: float, steps: int, rtol: float = 1e-6,
