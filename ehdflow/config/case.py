@@ -1,7 +1,7 @@
 """Case files: TOML in, frozen dataclasses out.
 
 A case file has the sections ``[case] [geometry] [liquid] [electric]
-[charge] [flow] [pump] [grid] [solver] [output]`` (every key optional; defaults are the paper's pump in
+[charge] [flow] [pump] [grid] [solver] [output] [load]`` (every key optional; defaults are the paper's pump in
 HFE-7300). ``geometry.file`` names a geometry TOML in ``geometries/`` whose
 ``[geometry]`` table is the base the case's own keys override. ``--set
 section.key=value`` overrides are applied last, with the same checks.
@@ -20,6 +20,7 @@ from ehdflow.config.charge import ChargeSection
 from ehdflow.config.files import read_toml
 from ehdflow.config.flow import FlowSection
 from ehdflow.config.geometry import GeometrySection, resolve_geometry_file
+from ehdflow.config.load import LoadSection
 from ehdflow.config.pump import PumpSection
 from ehdflow.config.schema import build_section, parse_override, section_dict
 from ehdflow.config.sections import (
@@ -43,6 +44,7 @@ SECTIONS = {
     "grid": GridSection,
     "solver": SolverSection,
     "output": OutputSection,
+    "load": LoadSection,
 }
 
 
@@ -60,6 +62,7 @@ class Case:
     grid: GridSection
     solver: SolverSection
     output: OutputSection
+    load: LoadSection
     source: str = ""
 
     def to_dict(self) -> dict:

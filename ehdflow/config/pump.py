@@ -30,6 +30,9 @@ class PumpSection:
                                 "rigid-wall simulation for wall deformation and losses), × C, or unchanged")
     grid_study: bool = meta(False, doc="also solve on two coarser grids and report Richardson extrapolation and "
                                        "the grid convergence index per point")
+    characteristic_points: int = meta(5, "", "points of the Δp(Q) characteristic per voltage, free and blocked "
+                                      "included (two-way: prescribed mean flows Q₀·k/(n−1), plus Q₀/2 when n is "
+                                      "even; one-way: the flow solve's equally spaced loads)", lo=3, hi=12)
     breakdown_margin: float = meta(1.2, "", "required breakdown margin; rows below it are marked", lo=0.0,
                                    hi=100.0, lo_open=True)
 

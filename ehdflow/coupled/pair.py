@@ -1,12 +1,18 @@
-"""Two-way coupled states of one pair cell over a voltage sweep: free, loaded and blocked.
+"""Two-way coupled states of one pair cell over a voltage sweep: the Δp(Q) characteristic.
 
-For each voltage three states of the monolithic system are solved:
+For each voltage the states of the monolithic system are solved:
 
 - ``free``: G = 0 (no pressure rise), the free flow Q₀;
-- ``loaded``: a prescribed mean flow Q = Q₀/2 (the matched load of a linear
-  characteristic), whose pressure rise Δp_½ and current give the hydraulic
-  power Q Δp_½ and the efficiency Q Δp_½ / (V I);
+- prescribed mean flows Q = f Q₀ between free and blocked, f = k/(n − 1) for
+  ``n = [pump] characteristic_points`` (and f = ½ when n is even). The state
+  at f = ½ is named ``loaded``: the matched load of a linear characteristic,
+  whose pressure rise Δp_½ and current give the hydraulic power Q Δp_½ and the
+  efficiency Q Δp_½ / (V I); the others are ``flow_<f>``;
 - ``blocked``: Q = 0 at every instant, the blocked pressure rise Δp₀ = −G L.
+
+A prescribed-flow state met for the first time is continued in Q: it starts
+from the state of the next larger flow solved at the same voltage (the free
+state for the largest).
 
 Each branch is continued in voltage with a secant predictor from its last two
 solutions (the first voltage is reached by a geometric voltage ramp from a
@@ -33,9 +39,24 @@ from ehdflow.coupled.transient import time_average
 from ehdflow.domain.problem import per_pair
 from ehdflow.errors import ConvergenceError
 
-BRANCHES = ("free", "loaded", "blocked")
+BRANCHES = ("free", "loaded", "blocked")   # n = 3 (the states before the characteristic had more points)
 RAMP_START_V = 250.0   # a cold start below this voltage is direct; above, a ramp from it
 RAMP_FACTOR = 1.6
+MATCHED = "loaded"    # the branch at Q = Q0/2
+
+
+def flow_fractions(points: int) -> dict:
+    """{branch: Q/Q₀} of the prescribed-flow states between free and blocked, largest flow first.
+
+    ``points`` counts free and blocked: fractions k/(points − 1), k = 1 … points − 2,
+    plus ½ (the matched load, branch ``loaded``) when ``points`` is even."""
+    fr = {round(k / (points - 1), 12) for k in range(1, points - 1)} | {0.5}
+    return {(MATCHED if f == 0.5 else f"flow_{f:.4g}"): f for f in sorted(fr, reverse=True)}
+
+
+def branches(points: int) -> tuple:
+    """Solve order of the states at one voltage: free, prescribed flows (largest first), blocked."""
+    return ("free", *flow_fractions(points), "blocked")
 
 
 @dataclass(eq=False)
@@ -63,7 +84,7 @@ class CoupledPair:
                  rel_ci: float = 0.02, log=None):
         self.problem, self.case, self.model = problem, case, model
         self.solver, self.check_stability, self.average, self.rel_ci, self.log = solver, stability, average, rel_ci, log
-        self.memory = {b: [] for b in BRANCHES}
+        self.memory = {b: [] for b in self.branches}
         self.system = None
         s = case.solver
         self.tol, self.max_iter = min(s.nonlinear_tol, 1e-8), max(s.max_nonlinear, 40)
@@ -84,6 +105,26 @@ class CoupledPair:
         self.system = None
         return self
 
+    # ---- the states solved per voltage ---------------------------------------
+    @property
+    def points(self) -> int:
+        """Points of the characteristic per voltage (``[pump] characteristic_points``; 3 without a case)."""
+        pump = getattr(self.case, "pump", None)
+        return int(getattr(pump, "characteristic_points", 3))
+
+    @property
+    def fractions(self) -> dict:
+        """{branch: Q/Q₀} of the prescribed-flow branches."""
+        return flow_fractions(self.points)
+
+    @property
+    def branches(self) -> tuple:
+        return branches(self.points)
+
+    def _mem(self, branch):
+        """The branch's continuation memory (created for a branch a stored state does not have)."""
+        return self.memory.setdefault(branch, [])
+
     # ---- set-up -----------------------------------------------------------
     def _configure(self, voltage):
         ch = self.model._system(self.problem, self.case, voltage)
@@ -100,7 +141,7 @@ class CoupledPair:
 
     def _predict(self, branch, voltage):
         """Secant predictor from the branch's last two solutions (one: the potential scaled by V)."""
-        mem = self.memory[branch]
+        mem = self._mem(branch)
         if not mem:
             return None
         ch = self.system.charge
@@ -115,7 +156,7 @@ class CoupledPair:
         return x
 
     def _remember(self, branch, voltage, x):
-        mem = self.memory[branch]
+        mem = self._mem(branch)
         mem.append((voltage, x.copy()))
         del mem[:-2]
 
@@ -124,7 +165,7 @@ class CoupledPair:
             return "gradient", 0.0
         if branch == "blocked":
             return "flow", 0.0
-        return "flow", 0.5 * self._q0
+        return "flow", self.fractions[branch] * self._q0
 
     # ---- one branch at one voltage -----------------------------------------
     def _newton(self, branch, voltage, x0, info, start="pseudo"):
@@ -132,19 +173,20 @@ class CoupledPair:
         sysm.set_closure(*self._target(branch, voltage))
         return newton_steady(sysm, voltage, x0, tol=self.tol, max_iter=self.max_iter, solver=self.solver,
                              what=f"coupled Newton ({branch} state)", info=info, start=start,
-                             dtau0=1.0 if self.memory[branch] else 0.01)
+                             dtau0=1.0 if self._mem(branch) else 0.01)
 
     def steady(self, branch, voltage):
         """Steady state of ``branch`` at ``voltage`` [V] by continuation; returns (x, info)."""
         info = CoupledInfo()
-        if not self.memory[branch] and branch == "loaded" and self.memory["free"]:
-            try:                                   # between free and blocked: start from the free state
-                x, info = self._newton(branch, voltage, self.memory["free"][-1][1], info)
+        start = self._q_neighbour(branch, voltage) if not self._mem(branch) else None
+        if start is not None:
+            try:                                   # between free and blocked: continuation in Q
+                x, info = self._newton(branch, voltage, start, info)
                 self._remember(branch, voltage, x)
                 return x, info
             except ConvergenceError:
                 pass
-        if not self.memory[branch]:
+        if not self._mem(branch):
             start = min(voltage, RAMP_START_V)
             x, info = self._newton(branch, start, self._cold(start), info)
             self._remember(branch, start, x)
@@ -155,13 +197,26 @@ class CoupledPair:
             return x, info
         return self._step(branch, voltage, info)
 
+    def _q_neighbour(self, branch, voltage):
+        """Start of a new prescribed-flow branch: the state of the next larger flow solved at ``voltage``
+        (the free state for the largest), else the free state's last solution; None for free and blocked."""
+        if branch not in self.fractions:
+            return None
+        order = ["free", *self.fractions]
+        for other in reversed(order[:order.index(branch)]):
+            mem = self._mem(other)
+            if mem and mem[-1][0] == voltage:
+                return mem[-1][1]
+        mem = self._mem("free")
+        return mem[-1][1] if mem else None
+
     def _step(self, branch, voltage, info, depth=0):
         self._configure(voltage)
         x0 = self._predict(branch, voltage)
         try:
             x, info = self._newton(branch, voltage, x0, info)
         except ConvergenceError:
-            last_V = self.memory[branch][-1][0]
+            last_V = self._mem(branch)[-1][0]
             if depth >= 4 or abs(voltage - last_V) < 1e-3 * abs(voltage):
                 raise
             self._step(branch, 0.5 * (last_V + voltage), info, depth + 1)   # halve the voltage step
@@ -189,9 +244,12 @@ class CoupledPair:
             info, steady_ok = CoupledInfo(residuals=list(exc.history)), False
             notes.append(f"no steady {branch} state found at {voltage / 1e3:.4g} kV (Newton did not converge); "
                          "time-averaged from the last converged state")
-            # integrate in time from a sane state: this branch's last solution (scaled), else the cold start
+            # integrate in time from a sane state: this branch's last solution (scaled), else its neighbour in Q,
+            # else the cold start
             self._configure(voltage)
-            x = self._predict(branch, voltage) if self.memory[branch] else self._cold(voltage)
+            x = self._predict(branch, voltage) if self._mem(branch) else self._q_neighbour(branch, voltage)
+            if x is None:
+                x = self._cold(voltage)
         sysm = self.system
         sysm.set_closure(*self._target(branch, voltage))
         growth, freq, vec = float("nan"), 0.0, None
@@ -235,9 +293,9 @@ class CoupledPair:
         return avg, xe
 
     def point(self, voltage):
-        """The three states at ``voltage`` [V]: {branch: CoupledState}."""
+        """The states at ``voltage`` [V] in solve order (``branches``): {branch: CoupledState}."""
         out = {}
-        for branch in BRANCHES:
+        for branch in self.branches:
             out[branch] = st = self.solve_state(branch, voltage)
             if branch == "free":
                 self._q0 = st.flow_rate

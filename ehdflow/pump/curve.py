@@ -19,6 +19,7 @@ from ehdflow.config.units import KV, ML_PER_MIN, MM, UA
 from ehdflow.domain.problem import build_problem
 from ehdflow.electric.registry import get_model
 from ehdflow.numerics.gci import grid_convergence
+from ehdflow.pump.operating import operating_columns
 from ehdflow.pump.pair import pair_pump_point
 from ehdflow.pump.scaling import PumpScaling, scale_to_pump
 from ehdflow.sweep.cache import PointCache
@@ -54,17 +55,27 @@ def _point_record(case, problem, pt, voltage) -> dict:
         "two_way_change_dp0": s.get("two_way_change_dp0"),
         "two_way_change_Q0": s.get("two_way_change_Q0"),
         "validity_warnings": "; ".join(s.get("validity_warnings", [])),
+        "characteristic": [{"branch": c["branch"], "flow_state": c["flow_state"],
+                            "flow_rate_per_pair_m2_s": c["flow_rate_m2_s"],
+                            "flow_rate_per_pair_mL_min": c["flow_rate_m2_s"] * depth / ML_PER_MIN,
+                            "pressure_rise_per_pair_Pa": c["pressure_rise_Pa"],
+                            "electrical_power_per_pair_W": c["electrical_power_W_m"] * depth,
+                            "current_per_pair_uA": abs(c["current_A_m"]) * depth / UA}
+                           for c in pt.characteristic_samples],
     }
 
 
 def point_inputs_hash(case) -> str:
-    """Hash of what a pair pump point depends on: the configuration without [case] and [pump]
-    (labels, the sweep range and the pair-to-pump scaling do not change a point), plus the version."""
+    """Hash of what a pair pump point depends on: the configuration without [case], [pump] and [load]
+    (labels, the sweep range, the pair-to-pump scaling and the load do not change a point) but with the
+    points of the characteristic (``pump.characteristic_points``), plus the version."""
     from ehdflow._version import __version__
 
     cfg = case.to_dict()
     cfg.pop("case", None)
     cfg.pop("pump", None)
+    cfg.pop("load", None)
+    cfg["characteristic_points"] = case.pump.characteristic_points
     return task_key(cfg, __version__)
 
 
@@ -136,6 +147,7 @@ def pump_rows(case, per_level, breakdown=None) -> list[dict]:
                 row[f"{name}_band_{'Pa' if name == 'pressure' else 'mL_min'}"] = g.band * abs(factor)
                 row[f"{name}_richardson_{'Pa' if name == 'pressure' else 'mL_min'}"] = g.extrapolated * factor
                 row[f"{name}_observed_order"] = g.order
+        row.update(operating_columns(case, rec))
         if breakdown is not None:
             verdict, margin, _ = breakdown(case, rec["voltage_kV"] * KV)
             row["breakdown_margin"], row["breakdown_verdict"] = margin, verdict

@@ -54,6 +54,7 @@ class PumpPoint:
     wall_time: float = 0.0
     state: object = None
     states: dict = field(default_factory=dict)
+    characteristic_samples: list = field(default_factory=list)
 
 
 def _characteristic(problem, case, result):
@@ -62,7 +63,8 @@ def _characteristic(problem, case, result):
     face = face_coulomb_force(problem.grid, result.phi, result.charge)
     return pair_characteristic(problem.grid, rho, liq.viscosity_Pa_s, None, ~problem.tags.fluid,
                                face_force=face, depth=problem.geometry.depth,
-                               n_points=case.flow.load_points, tol=case.flow.tol,
+                               n_points=max(case.flow.load_points, case.pump.characteristic_points),
+                               tol=case.flow.tol,
                                pairs_per_cell=problem.pairs_per_cell)
 
 
@@ -144,7 +146,17 @@ def pair_pump_point(problem, case, voltage: float, model, state=None, log=None) 
     if history:
         scalars["two_way_change_dp0"] = (dp0 - one_way[0]) / one_way[0] if one_way[0] else float("nan")
         scalars["two_way_change_Q0"] = (q0 - one_way[1]) / one_way[1] if one_way[1] else float("nan")
-    return PumpPoint(voltage, electric, pc, scalars, history, time.perf_counter() - t0, state=electric.state)
+    samples = [_sample("free" if k == 0 else ("blocked" if k == pc.pressure_rises.size - 1 else f"load_{k}"),
+                       q, dp, power, current, "steady")
+               for k, (q, dp) in enumerate(zip(pc.flow_rates, pc.pressure_rises))]
+    return PumpPoint(voltage, electric, pc, scalars, history, time.perf_counter() - t0, state=electric.state,
+                     characteristic_samples=samples)
+
+
+def _sample(branch, flow_rate, pressure_rise, power, current, flow_state) -> dict:
+    """One point of the Δp(Q) characteristic of a pair (SI per unit depth: m²/s, Pa, W/m, A/m)."""
+    return {"branch": branch, "flow_rate_m2_s": float(flow_rate), "pressure_rise_Pa": float(pressure_rise),
+            "electrical_power_W_m": float(power), "current_A_m": float(current), "flow_state": flow_state}
 
 
 def _reynolds(case, q0: float) -> float:
@@ -170,7 +182,7 @@ def validity_warnings(case, scalars) -> list[str]:
 
 
 def coupled_pump_point(problem, case, voltage: float, model, state=None, log=None) -> PumpPoint:
-    """The two-way point: free, loaded and blocked coupled states (``ehdflow.coupled.pair``)."""
+    """The two-way point: the coupled states of the characteristic, free to blocked (``ehdflow.coupled.pair``)."""
     from ehdflow.coupled.pair import CoupledPair
     from ehdflow.flow.parameters import FlowParameters, make_solution
 
@@ -202,10 +214,16 @@ def coupled_pump_point(problem, case, voltage: float, model, state=None, log=Non
                              history=st.info.residuals, iterations=st.info.iterations)
 
     q0, dp0 = free.flow_rate, blocked.pressure_rise
-    rises = np.array([0.0, loaded.pressure_rise, dp0])
-    rates = np.array([q0, loaded.flow_rate, 0.0])
+    ordered = sorted(states.values(), key=lambda st: -st.flow_rate)   # free … blocked
+    rises = np.array([0.0 if st.branch == "free" else st.pressure_rise for st in ordered])
+    rates = np.array([st.flow_rate for st in ordered])
     line_q = q0 * (1.0 - loaded.pressure_rise / dp0) if dp0 else q0
     dev = abs(loaded.flow_rate - line_q) / abs(q0) if q0 else 0.0
+    line_all = q0 * (1.0 - rises / dp0) if dp0 else np.full(rates.size, q0)
+    dev_all = float(np.max(np.abs(rates - line_all)) / abs(q0)) if q0 else 0.0
+    samples = [_sample(st.branch, st.flow_rate, 0.0 if st.branch == "free" else st.pressure_rise,
+                       st.power["electric_power_W_m"], st.power["emitter_current_A_m"], st.flow_state)
+               for st in ordered]
     pc = PairCharacteristic(length=L, height=h, depth=problem.geometry.depth, free_flow_rate=q0,
                             blocked_pressure_rise=dp0, blocked_pressure_gradient=-dp0 / L,
                             pressure_rises=rises, flow_rates=rates, linearity_deviation=dev,
@@ -225,6 +243,7 @@ def coupled_pump_point(problem, case, voltage: float, model, state=None, log=Non
         "mean_velocity_m_s": q0 / h,
         "reynolds_height": _reynolds(case, q0),
         "linearity_deviation": dev,
+        "characteristic_linearity_deviation": dev_all,
         "electric_pressure_rise_Pa": electric.scalars.get("electric_pressure_rise_Pa", float("nan")),
         "current_A_m": loaded.power["emitter_current_A_m"],
         "current_free_A_m": free.power["emitter_current_A_m"],
@@ -250,7 +269,8 @@ def coupled_pump_point(problem, case, voltage: float, model, state=None, log=Non
     scalars["flow_state"] = next(s for s in order if any(st.flow_state == s for st in states.values()))
     scalars["validity_warnings"] = validity_warnings(case, scalars) + [n for st in states.values() for n in st.notes]
     history = [r for st in states.values() for r in st.info.residuals]
-    return PumpPoint(voltage, electric, pc, scalars, history, time.perf_counter() - t0, state=pair, states=states)
+    return PumpPoint(voltage, electric, pc, scalars, history, time.perf_counter() - t0, state=pair, states=states,
+                     characteristic_samples=samples)
 
 
 def _merge(pc_free, pc_blocked):

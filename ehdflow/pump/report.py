@@ -143,13 +143,63 @@ def plot_curve(path, case, rows, title=None) -> None:
     save_figure(fig, path)
 
 
+def plot_characteristic(path, case, rows) -> None:
+    """Δp(Q) of the pump (ideal staging, unfactored), one line per voltage; the load and its operating points."""
+    from ehdflow.pump.operating import characteristic_rows, load_curve_mL_min
+
+    table = characteristic_rows(case, rows)
+    fig, ax = new_figure(figsize=(7.5, 5))
+    q_max = 0.0
+    for r in rows:
+        pts = sorted((t for t in table if t["voltage_kV"] == r["voltage_kV"]),
+                     key=lambda t: t["flow_rate_pump_mL_min"])
+        if not pts:
+            continue
+        q = [t["flow_rate_pump_mL_min"] for t in pts]
+        q_max = max(q_max, max(q))
+        line, = ax.plot(q, [t["pressure_rise_pump_Pa"] for t in pts], "o-", ms=3, label=f"{r['voltage_kV']:g} kV")
+        avg = [t for t in pts if t["flow_state"] == "time_averaged"]
+        if avg:
+            ax.plot([t["flow_rate_pump_mL_min"] for t in avg], [t["pressure_rise_pump_Pa"] for t in avg], "s",
+                    mfc="none", color=line.get_color())
+        if r.get("operating_flow_rate_mL_min") is not None:
+            ax.plot(r["operating_flow_rate_mL_min"], r["operating_pressure_Pa"], "k*", ms=8)
+    lc = load_curve_mL_min(case, q_max) if q_max > 0 else None
+    if lc is not None:
+        ax.plot(lc[0], lc[1], "k--", label="load" + (f": {case.load.description[:40]}" if case.load.description
+                                                    else ""))
+        ax.plot([], [], "k*", label="operating point")
+    if any(t["flow_state"] == "time_averaged" for t in table):
+        ax.plot([], [], "ks", mfc="none", label="time-averaged state")
+    top = max((t["pressure_rise_pump_Pa"] for t in table), default=1.0)
+    ax.set_ylim(0.0, 1.05 * top if top > 0 else 1.0)
+    ax.set_xlim(0.0, 1.02 * q_max if q_max > 0 else 1.0)
+    ax.set_xlabel("flow rate Q [mL/min]")
+    ax.set_ylabel("pressure rise Δp [Pa]")
+    ax.grid(alpha=0.3)
+    outside_legend(ax)
+    s = PumpScaling.from_case(case)
+    ax.set_title(f"pump characteristic: {s.pairs} pairs in {s.arrangement} (ideal staging), no factors",
+                 fontsize=10)
+    save_figure(fig, path)
+
+
 def write_curve(out_dir, case, rows, wall_time) -> dict:
-    """Write pump_curve.csv, pump_curve.png and, last (the completion marker), pump_curve.json."""
+    """Write pump_curve.csv, pump_curve.png, pump_characteristic.csv and .png and, last (the completion
+    marker), pump_curve.json."""
+    from ehdflow.io.tables import rows_csv_text
+    from ehdflow.pump.operating import characteristic_rows, characteristic_summary
+
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     summary = curve_summary(case, rows, wall_time)
     write_text_atomic(out / "pump_curve.csv", pump_curve_csv_text(rows))
     plot_curve(out / "pump_curve.png", case, rows)
+    table = characteristic_rows(case, rows)
+    if table:
+        write_text_atomic(out / "pump_characteristic.csv", rows_csv_text(table, list(table[0])))
+        plot_characteristic(out / "pump_characteristic.png", case, rows)
+        summary["characteristic"] = characteristic_summary(case, rows)
     write_json_atomic(out / "pump_curve.json", summary)
     return summary
 

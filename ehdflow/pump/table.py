@@ -284,6 +284,9 @@ def pump_table_csv_text(voltage_kV, pressure_Pa, flow_rate_mL_min) -> str:
 
 
 def pump_curve_csv_text(rows) -> str:
-    """ehdflow's ``pump_curve.csv``: the documented columns first, then the rest sorted."""
-    cols = [c for c in FIRST_COLUMNS if c in rows[0]] + sorted({k for r in rows for k in r} - set(FIRST_COLUMNS))
+    """ehdflow's ``pump_curve.csv``: the documented columns first, then the rest sorted (scalar columns only:
+    the per-voltage characteristic, a list, is ``pump_characteristic.csv``)."""
+    nested = {k for r in rows for k, v in r.items() if isinstance(v, (list, tuple, dict))}
+    cols = [c for c in FIRST_COLUMNS if c in rows[0]] + sorted({k for r in rows for k in r} - set(FIRST_COLUMNS)
+                                                               - nested)
     return rows_csv_text(rows, cols)
