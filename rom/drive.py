@@ -55,6 +55,33 @@ def segments(voltage: float, frequency: float, duty: float, t_end: float, t_star
         k += 1
 
 
+def delayed_segments(voltage: float, frequency: float, duty: float, t_end: float, delay_on: float,
+                     delay_off: float):
+    """Pieces [(t0, t1, V)] of the voltage the pump acts on: the square wave with each switch-on delayed by
+    ``delay_on`` [s] and each switch-off by ``delay_off`` [s] (its dead times); an on-piece that the delays
+    empty is dropped."""
+    pieces = segments(voltage, frequency, duty, t_end)
+    edges = []   # (time, voltage after it)
+    for t0, _, v in pieces:
+        edges.append((t0 + (delay_on if v else delay_off) if t0 > 0 or v else t0, v))
+    if pieces and pieces[0][2]:                 # the pump starts off and switches on after delay_on
+        edges[0] = (min(delay_on, t_end), voltage)
+        edges.insert(0, (0.0, 0.0))
+    out, last = [], None
+    for k, (a, v) in enumerate(edges):
+        b = edges[k + 1][0] if k + 1 < len(edges) else t_end
+        a, b = min(max(a, last if last is not None else 0.0), t_end), min(b, t_end)
+        if b - a > 1e-12 * max(t_end, 1e-30):
+            if out and out[-1][2] == v:
+                out[-1] = (out[-1][0], b, v)
+            else:
+                out.append((a, b, v))
+            last = b
+    if not out or out[0][0] > 0.0:
+        out.insert(0, (0.0, out[0][0] if out else t_end, 0.0))
+    return out
+
+
 def square_wave(t, voltage: float, frequency: float, duty: float):
     """Voltage [V] of the square wave at time(s) ``t`` [s] (NumPy-vectorised)."""
     import numpy as np

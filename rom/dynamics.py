@@ -53,12 +53,14 @@ operation for operation:
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from rom.drive import check_drive_limits, segments, square_wave
+from ehdflow.config.units import KV, ML_PER_MIN
+from rom.drive import check_drive_limits, delayed_segments, segments, square_wave
 from rom.slug import electrode_half_extents, slug_geometry, wetted_pairs
 
 STUCK = 0
@@ -90,6 +92,9 @@ class RingModel:
     arc_centres: tuple = None    # (outer, inner) electrode-arc centres [rad]; None = both on the mark
     normal_force: bool = False   # rolling resistance from N including the slug's vertical acceleration
     total_mass: float = 0.0      # m1 + m2 [kg] (for the normal force)
+    pair_resistance: float = 0.0  # r [Pa s/m^3] per wetted pair: the pump's linear characteristic at this voltage
+    pair_loss: object = field(repr=False, default=None)  # Q [m^3/s] -> loss [Pa] per wetted pair (Δp(Q) table)
+    pump_delays: tuple = (0.0, 0.0)  # dead times [s] of the pump after a switch-on and a switch-off
 
     @classmethod
     def from_params(cls, params, **overrides) -> "RingModel":
@@ -111,13 +116,55 @@ class RingModel:
                                if mech.pump_decay else ()),
                         arc_centres=tuple(mech.arc_centres) if mech.electrode_arc_positions else None,
                         normal_force=mech.normal_force_acceleration, total_mass=ring.mass + slug.mass)
+        resp = getattr(params.pump.curve, "response", None)
+        if resp is not None:
+            _, d_on, _, d_off = params.pump.curve.response_at(params.drive.voltage)
+            model = replace(model, pump_delays=(d_on, d_off))
         return replace(model, **overrides) if overrides else model
+
+    @property
+    def flow_limited(self) -> bool:
+        """True when the pump curve carries a Δp–Q characteristic (rom.pump.RingPumpCurve, flow-limited)."""
+        return bool(getattr(self.curve, "flow_limited", False))
+
+    def at_voltage(self, voltage: float, drive_voltage: float | None = None):
+        """(model, pressure per pair [Pa]) for a drive piece at ``voltage`` [V] of a drive ``drive_voltage``.
+
+        The pump's characteristic (``pair_resistance`` or ``pair_loss``) is that of ``drive_voltage`` in the
+        on and the off pieces: its hydraulic resistance does not switch with the voltage (exact for a Stokes
+        pump, whose Δp(Q) lines are parallel), so the flow the lagged source pressure p ≤ N Δp₀(V) drives
+        through it stays within the pump's Q₀(V). The response time is τ_on while on and τ_off while off
+        (both at ``drive_voltage``) from the curve's response; else the fallback ``pump_time``."""
+        curve = self.curve
+        if curve is None:
+            return self, 0.0
+        ppp = curve.pressure_per_pair(voltage)
+        kw = {}
+        if self.flow_limited:   # the characteristic of the drive voltage, on and off (see the docstring)
+            v_char = drive_voltage if drive_voltage else voltage
+            loss = curve.pair_loss(v_char)
+            if loss is not None:
+                kw["pair_loss"] = loss
+            else:
+                kw["pair_resistance"] = curve.pair_resistance(v_char)
+        if getattr(curve, "response", None) is not None:
+            tau_on, _, tau_off, _ = curve.response_at(voltage or drive_voltage or 0.0)
+            kw["pump_time"] = tau_on if voltage else tau_off
+        return (replace(self, **kw) if kw else self), ppp
+
+    def loss_pressure(self, phi: float, phi_rate: float) -> float:
+        """Pressure [Pa] the pump loses at the slug's relative flow Q = A R2 phi' (its characteristic)."""
+        q = self.area * self.channel_radius * phi_rate
+        if self.pair_loss is None and not self.pair_resistance:
+            return 0.0
+        n = self.wetted_pairs(phi)
+        return n * (self.pair_loss(q) if self.pair_loss is not None else self.pair_resistance * q)
 
     @property
     def plain(self) -> bool:
         """True when every optional mechanism is off (the model of the module docstring)."""
         return (self.pump_resistance == 0.0 and not self.decay and self.arc_centres is None
-                and not self.normal_force)
+                and not self.normal_force and not self.pair_resistance and self.pair_loss is None)
 
     @property
     def state_size(self) -> int:
@@ -167,7 +214,7 @@ class RingModel:
         cch = self.channel_damping
         if self.pump_resistance:
             cch = cch + self.pump_resistance * (self.area * self.channel_radius) ** 2
-        f_phi = pressure * self.area * self.channel_radius - cch * y[3] - grav
+        f_phi = (pressure - self.loss_pressure(y[1], y[3])) * self.area * self.channel_radius - cch * y[3] - grav
         phi_dd = f_phi / self.b
         psi_d = y[3] - y[2]
         return (self.a * c - self.b) * phi_dd - (self.a * s * psi_d**2 + grav
@@ -180,7 +227,7 @@ class RingModel:
         psi = y[1] - y[0]
         c, s = math.cos(psi), math.sin(psi)
         cch = self.channel_damping + self.pump_resistance * (self.area * self.channel_radius) ** 2
-        f_phi = (pressure * self.area * self.channel_radius - cch * y[3]
+        f_phi = ((pressure - self.loss_pressure(y[1], y[3])) * self.area * self.channel_radius - cch * y[3]
                  - self.slug_mass * self.gravity * self.com_radius * s)
         psi_d = y[3] - y[2]
         w = self.total_mass * self.gravity
@@ -240,13 +287,16 @@ class RingModel:
         decay = bool(self.decay)
         t_decay, t_recover, floor = self.decay if decay else (1.0, 1.0, 1.0)
         delivering = pressure_per_pair > 0.0
+        r_pair, loss = self.pair_resistance, self.pair_loss
+        limited = loss is not None or r_pair != 0.0
         # c_n = k1 R1 m2 r (signed by the rolling direction): the slug's share of N in the resistance
         c_n = (mode * self.rolling_torque / (self.total_mass * self.gravity) * self.slug_mass * self.com_radius
                if self.normal_force and mode != STUCK else 0.0)
 
         def rhs(t, y):
             th, ph, w1, w2, p = y[0], y[1], y[2], y[3], y[4]
-            target = pressure_per_pair * (n_uniform if uniform else wet(ph))
+            n_wet = n_uniform if uniform else wet(ph)
+            target = pressure_per_pair * n_wet
             if decay:
                 h = y[5]
                 target *= h
@@ -259,6 +309,8 @@ class RingModel:
             c, s = cos(psi), sin(psi)
             grav = m2gr * s
             f_phi = p * ar2 - cch * w2 - grav
+            if limited:   # the pump's characteristic: it loses n_wet * loss(Q) at the relative flow Q
+                f_phi -= n_wet * (loss(ar2 * w2) if loss is not None else r_pair * ar2 * w2) * ar2
             if mode == STUCK:
                 out = [0.0, w2, 0.0, f_phi / b, pdot]
             else:
@@ -322,6 +374,7 @@ class SimulationResult:
     switches: int
     frequency: float
     pump_health: np.ndarray = None   # h(t) with the pump decay on, else None
+    flow_ratio: float = None         # max |Q_rel| / Q0(V) while on (rom.dynamics.pump_flow_ratio), or None
 
     @property
     def psi(self) -> np.ndarray:
@@ -371,8 +424,12 @@ def simulate(model: RingModel, voltage: float, frequency: float, duty: float,
     ts, ys, modes = [], [], []
     mode = 1 if y[2] > 0 else (-1 if y[2] < 0 else STUCK)
     switches = 0
-    for t0, t1, v in segments(voltage, frequency, duty, duration):
-        ppp = model.curve.pressure_per_pair(v) if model.curve is not None else 0.0
+    pieces = (segments(voltage, frequency, duty, duration) if model.pump_delays == (0.0, 0.0) else
+              delayed_segments(voltage, frequency, duty, duration, *model.pump_delays))
+    base = model
+    lag_mixed = getattr(base.curve, "response", None) is not None   # τ_on, τ_off per piece (one may be 0)
+    for t0, t1, v in pieces:
+        model, ppp = base.at_voltage(v, voltage)
         t = t0
         if mode == STUCK or y[2] == 0.0:
             mode = model.next_mode(y, ppp) if y[2] == 0.0 else mode
@@ -411,6 +468,8 @@ def simulate(model: RingModel, voltage: float, frequency: float, duty: float,
                                 rtol=rtol, atol=atol)
             st = np.asarray(sol.t, dtype=float)
             sy = np.asarray(sol.y, dtype=float).reshape(n, -1)
+            if lag_mixed and model.pump_time == 0.0 and sy.shape[1]:   # an instant pump: p is its target
+                sy[4] = [model.pressure_in(sy[:, k], ppp) for k in range(sy.shape[1])]
             keep = st < t1
             ts.append(st[keep])
             ys.append(sy[:, keep])
@@ -429,14 +488,44 @@ def simulate(model: RingModel, voltage: float, frequency: float, duty: float,
                     raise RuntimeError("mode chattering: >10000 switches in one drive piece")
             else:
                 t, y = t1, sol.y[:, -1].copy()
+        if lag_mixed and model.pump_time == 0.0:   # the next (lagged) piece starts from the delivered pressure
+            y[4] = model.pressure_in(y, ppp)
     ts.append(np.array([duration]))
     ys.append(y.reshape(n, 1))
     modes.append(np.array([mode]))
     t = np.concatenate(ts)
     yy = np.concatenate(ys, axis=1)
     v_t = square_wave(t, voltage, frequency, duty)
-    return SimulationResult(t, yy[0], yy[1], yy[2], yy[3], yy[4], v_t, np.concatenate(modes),
-                            y, switches, frequency, yy[5] if n > 5 else None)
+    res = SimulationResult(t, yy[0], yy[1], yy[2], yy[3], yy[4], v_t, np.concatenate(modes),
+                           y, switches, frequency, yy[5] if n > 5 else None)
+    res.flow_ratio = pump_flow_ratio(base, res, voltage)
+    if res.flow_ratio is not None and res.flow_ratio > 1.0 + 1e-6:
+        warnings.warn(f"the slug's relative flow reaches {res.flow_ratio:.3g} x the pump's free flow Q0 = "
+                      f"{base.curve.flow_rate(voltage) / ML_PER_MIN:.4g} mL/min at {voltage / KV:g} kV "
+                      f"({base.curve.source}): the pump cannot pass it"
+                      + ("" if base.flow_limited else "; the pressure-source model ignores this (pump."
+                         "characteristic = 'characteristic' limits the flow)"), PumpFlowWarning, stacklevel=2)
+    return res
+
+
+class PumpFlowWarning(RuntimeWarning):
+    """The slug's relative flow exceeds what the pump can pass (its free flow Q0 at the drive voltage)."""
+
+
+def pump_flow_ratio(model: RingModel, result, voltage: float):
+    """max |Q_rel| / Q0(V) while the drive is on (Q_rel = A R2 phi'), or None without a free flow."""
+    curve = model.curve
+    if curve is None or not getattr(curve, "flow_rate_m3_s", ()) or not voltage:
+        return None
+    try:
+        q0 = curve.flow_rate(voltage)
+    except Exception:  # noqa: BLE001 - no flow column / outside range: no check possible
+        return None
+    on = result.voltage > 0
+    if q0 <= 0 or not np.any(on):
+        return None
+    q = np.abs(model.area * model.channel_radius * result.phi_rate[on])
+    return float(q.max() / q0)
 
 
 def simulate_held_slug(model: RingModel, psi_held: float, omega0: float, duration: float,

@@ -13,12 +13,15 @@ import math
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
+import numpy as np
+
 from ehdflow.config.files import read_toml, shipped_root
-from ehdflow.config.ring import ROBOT_SECTIONS, ClassifierSection, MechanismsSection
+from ehdflow.config.ring import FLOW_UNITS, ROBOT_SECTIONS, ClassifierSection, MechanismsSection
 from ehdflow.config.schema import build_section
 from ehdflow.config.units import G_CM2, KV, ML, MM, MPA_S, MS, UN_M_S, G
 from ehdflow.errors import CaseError
-from ehdflow.pump.table import PumpCurve, load_pump_table, polynomial_curve
+from ehdflow.pump.table import PumpCurve, polynomial_curve
+from rom.pump import RingPumpCurve, load_pump_file, scaled, with_pressure_per_pair
 
 PAPER_ROBOT = shipped_root() / "cases" / "ring" / "paper_robot.toml"
 __all__ = ["PAPER_ROBOT", "Ring", "Liquid", "Channel", "Electrodes",
@@ -187,16 +190,80 @@ class RobotParams:
     def as_dict(self) -> dict:
         """Plain SI dictionary of all values (for output metadata)."""
         d = asdict(self)
-        d["pump"] = {"response_time": self.pump.response_time, "curve": self.pump.curve.source,
-                     "curve_pairs": self.pump.curve.pairs, "internal_resistance": self.pump.internal_resistance}
+        c = self.pump.curve
+        d["pump"] = {"response_time": self.pump.response_time, "curve": c.source,
+                     "curve_pairs": c.pairs, "internal_resistance": self.pump.internal_resistance}
+        if isinstance(c, RingPumpCurve):
+            d["pump"].update({"voltage_range_V": list(c.voltage_range), "extrapolation": c.extrapolation,
+                              "pressure_scale": c.scale, "flow_limited": c.flow_limited,
+                              "characteristic": "table" if c.characteristics else "linear (dp0, Q0)",
+                              "calibration": c.scaling,
+                              "response": (c.response.source if c.response is not None else
+                                           "fallback pump.response_time_ms"),
+                              "response_rows": [list(r) for r in c.response.rows] if c.response else None})
         return d
 
 
 # ---------------------------------------------------------------- TOML case -> SI
 
 
-def params_from_dict(raw: dict, base_dir=None, pump_table=None, source: str = "") -> RobotParams:
-    """Build RobotParams from a TOML-like dict (file-edge units in key names)."""
+def _pump_curve(pu, dr, base_dir, pump_table, options: dict) -> PumpCurve:
+    """The pump curve of a [pump] section (or of ``pump_table``, the CLI's --pump-table), scaled.
+
+    ``options`` override [pump] keys from the command line (``extrapolate``, ``response``).
+    """
+    extrapolate = options.get("extrapolate") or pu.extrapolate
+    response = options.get("response") or pu.response
+    if response and not Path(response).is_absolute() and base_dir is not None and not options.get("response"):
+        response = str(Path(base_dir) / response)
+    if pump_table is not None or pu.source == "table":
+        if pump_table is not None:
+            path = Path(pump_table)
+        else:
+            if not pu.table:
+                raise CaseError("pump.table", pu.table or None, "a pump-curve path when pump.source = 'table'")
+            path = Path(pu.table)
+            if not path.is_absolute() and base_dir is not None:
+                path = Path(base_dir) / path
+        curve = load_pump_file(path, "--pump-table" if pump_table is not None else "pump.table", pu.curve_pairs,
+                               extrapolate, 1.0, pu.characteristic, response or None,
+                               check_pairs=pump_table is None)
+    else:
+        if not pu.curve_pairs:
+            raise CaseError("pump.curve_pairs", pu.curve_pairs, "> 0 with pump.source = 'polynomial' (the pairs "
+                            "eq. 8 is spread over; any positive number)")
+        unit = FLOW_UNITS[pu.flow_coefficients_unit]
+        q = tuple(c * unit for c in pu.flow_coefficients_mL_min)
+        curve = polynomial_curve(pu.pressure_coefficients_Pa, q, pu.curve_pairs, max(11.0, dr.max_voltage_kV))
+        if pu.flow_coefficients_unit != "mL/min":
+            curve = replace(curve, source=f"{curve.source}, eq. 9 read in {pu.flow_coefficients_unit}")
+        if response:
+            raise CaseError("pump.response", response, "unset with pump.source = 'polynomial'",
+                            hint="a response file belongs to an ehdflow pump curve (pump.source = 'table')")
+    if pu.pressure_per_pair_Pa > 0:
+        if pu.pressure_scale != 1.0:
+            raise CaseError("pump.pressure_scale", pu.pressure_scale, "1 when pump.pressure_per_pair_Pa is given")
+        curve = with_pressure_per_pair(curve, pu.pressure_per_pair_Pa, dr.voltage_kV * KV)
+    else:
+        curve = scaled(curve, pu.pressure_scale)
+    flow_limited = (pu.characteristic == "characteristic"
+                    or (pu.characteristic == "auto" and isinstance(curve, RingPumpCurve)))
+    if flow_limited and not isinstance(curve, RingPumpCurve):
+        # eq. 9 as Q0: the polynomial tabulated as a flow-limited pump over its own range
+        v = np.asarray(curve.voltage_V)
+        keep = v > 0
+        curve = RingPumpCurve(curve.voltage_V, curve.pressure_Pa, curve.flow_rate_m3_s, curve.pairs, curve.source,
+                              voltage_range=(float(v[keep][0]), float(v[-1])), extrapolation=extrapolate)
+    return curve
+
+
+def params_from_dict(raw: dict, base_dir=None, pump_table=None, source: str = "",
+                     pump_options: dict | None = None) -> RobotParams:
+    """Build RobotParams from a TOML-like dict (file-edge units in key names).
+
+    ``pump_table``: a pump-curve file replacing the [pump] curve (CLI --pump-table); ``pump_options``:
+    ``{"extrapolate": ..., "response": ...}`` overriding those [pump] keys.
+    """
     unknown = [k for k in raw if k not in ROBOT_SECTIONS]
     if unknown:
         raise CaseError(unknown[0], raw[unknown[0]], "one of " + ", ".join(ROBOT_SECTIONS),
@@ -217,19 +284,13 @@ def params_from_dict(raw: dict, base_dir=None, pump_table=None, source: str = ""
     electrodes = Electrodes(el.outer_pairs, el.inner_pairs, el.pair_pitch_mm * MM, el.layout)
     if electrodes.outer_pairs + electrodes.inner_pairs == 0:
         raise CaseError("electrodes.outer_pairs", 0, "at least one pair in total")
-    if pump_table is not None:
-        curve = load_pump_table(pump_table, pu.curve_pairs)
-    elif pu.source == "table":
-        if not pu.table:
-            raise CaseError("pump.table", pu.table or None, "a CSV path when pump.source = 'table'")
-        path = Path(pu.table)
-        if not path.is_absolute() and base_dir is not None:
-            path = Path(base_dir) / path
-        curve = load_pump_table(path, pu.curve_pairs)
-    else:
-        curve = polynomial_curve(pu.pressure_coefficients_Pa, pu.flow_coefficients_mL_min,
-                                 pu.curve_pairs, max(11.0, dr.max_voltage_kV))
-    pump = Pump(curve, pu.response_time_ms * MS, pu.internal_resistance_Pa_s_m3)
+    curve = _pump_curve(pu, dr, base_dir, pump_table, pump_options or {})
+    tau_fallback = pu.response_time_ms * MS if pu.response_time_ms >= 0 else None
+    if getattr(curve, "response", None) is None and tau_fallback is None:
+        raise CaseError("pump.response_time_ms", None, "a time >= 0 ms (the fallback response time)",
+                        hint="no pump response file was given or found beside the pump curve "
+                             "(pump.response, `ehdflow ring pump-response`)")
+    pump = Pump(curve, tau_fallback if tau_fallback is not None else 0.0, pu.internal_resistance_Pa_s_m3)
     drive = Drive(dr.voltage_kV * KV, dr.frequency_Hz, dr.duty, dr.max_frequency_Hz,
                   dr.max_frequency_voltage_kV * KV, dr.max_voltage_kV * KV, dr.strict_limits)
     if dr.voltage_kV > dr.max_voltage_kV:
@@ -239,8 +300,9 @@ def params_from_dict(raw: dict, base_dir=None, pump_table=None, source: str = ""
                        _classifier(cl))
 
 
-def load_params(path=None, pump_table=None) -> RobotParams:
-    """Load a ring-robot TOML case (default: the shipped paper robot)."""
+def load_params(path=None, pump_table=None, pump_options: dict | None = None) -> RobotParams:
+    """Load a ring-robot TOML case (default: the shipped paper robot); see ``params_from_dict``."""
     path = Path(path) if path is not None else PAPER_ROBOT
     raw = read_toml(path, "params")
-    return params_from_dict(raw, base_dir=path.parent, pump_table=pump_table, source=str(path))
+    return params_from_dict(raw, base_dir=path.parent, pump_table=pump_table, source=str(path),
+                            pump_options=pump_options)

@@ -18,6 +18,10 @@ from ehdflow.config.schema import meta
 
 LAYOUTS = ("uniform", "arc")
 PUMP_SOURCES = ("polynomial", "table")
+EXTRAPOLATIONS = ("none", "constant", "linear")
+CHARACTERISTICS = ("auto", "characteristic", "ideal")
+#: units eq. 9 may be read in, as multiples of mL/min
+FLOW_UNITS = {"mL/min": 1.0, "uL/min": 1e-3, "mL/s": 60.0, "uL/s": 0.06}
 
 
 @dataclass(frozen=True)
@@ -72,19 +76,39 @@ class ElectrodesSection:
 
 @dataclass(frozen=True)
 class RingPumpSection:
-    """The pump curve (the paper's polynomials or a CSV table) and the pump's response time."""
+    """The pump: the paper's polynomials or an ehdflow pump-curve file, its scaling, characteristic and response."""
 
     source: str = meta("polynomial", choices=PUMP_SOURCES,
-                       doc="'polynomial' (eqs. 8–9 with the coefficients below) or 'table' (a CSV)")
-    table: str = meta("", doc="voltage_kV,pressure_Pa,flow_rate_mL_min CSV (path relative to the case file); "
-                      "needed when source = 'table'")
+                       doc="'polynomial' (eqs. 8–9 with the coefficients below) or 'table' (an ehdflow pump curve: "
+                       "pump_curve.json, its pump_curve.csv or their folder; or a plain CSV with curve_pairs)")
+    table: str = meta("", doc="pump-curve file or folder (path relative to the case file); needed when source = "
+                      "'table'. Pairs, calibration (C_p, C_q) and voltage range come from its pump_curve.json")
     pressure_coefficients_Pa: tuple = meta(PAPER_EQ8, "Pa", "[a, b] of P = a V² + b V, V in kV")
-    flow_coefficients_mL_min: tuple = meta(PAPER_EQ9, "mL/min", "[a, b] of Q = a V² + b V, V in kV")
-    curve_pairs: int = meta(doc="electrode pairs the curve was computed or measured with", lo=1, hi=1000)
-    response_time_ms: float = meta(unit="ms", doc="first-order response time of the pump", lo=0.0)
-    internal_resistance_Pa_s_m3: float = meta(0.0, "Pa·s/m³", "hydraulic resistance of the pump in series with "
-                                              "the slug (delivered p = source p − R·Q); 0 = ideal pressure source",
-                                              lo=0.0)
+    flow_coefficients_mL_min: tuple = meta(PAPER_EQ9, "",
+                                           "[a, b] of Q = a V² + b V, V in kV, in flow_coefficients_unit")
+    flow_coefficients_unit: str = meta("mL/min", choices=tuple(FLOW_UNITS),
+                                       doc="unit in which eq. 9 (flow_coefficients_mL_min) is read; the paper "
+                                       "prints none")
+    curve_pairs: float = meta(0.0, doc="electrode pairs the polynomial (or a plain CSV without pump_curve.json) "
+                              "belongs to: p_pair = P(V) / curve_pairs, any positive number; 0 = not given (a "
+                              "pump-curve file gives its own pairs)", lo=0.0, hi=1000.0)
+    pressure_scale: float = meta(1.0, doc="factor on the curve's pressure (continuous scaling of the pressure per "
+                                 "pair)", lo=0.0, lo_open=True, hi=1e6)
+    pressure_per_pair_Pa: float = meta(0.0, "Pa", "if > 0: the pressure per pair at drive.voltage_kV; the curve is "
+                                       "scaled to it (instead of pressure_scale)", lo=0.0, hi=1e9)
+    extrapolate: str = meta("none", choices=EXTRAPOLATIONS,
+                            doc="a drive outside the pump curve's voltage range: 'none' is an error, 'constant' "
+                            "holds the nearest row, 'linear' extends the end segment")
+    characteristic: str = meta("auto", choices=CHARACTERISTICS,
+                               doc="'auto': a pump-curve file's Δp–Q characteristic (its Δp(Q) table, else the "
+                               "line through Δp₀ and Q₀) limits the flow, the polynomial is an ideal source; "
+                               "'characteristic': flow-limited for both (eq. 9 as Q₀); 'ideal': pressure source")
+    response: str = meta("", doc="pump_response.json of `ehdflow ring pump-response` (path relative to the case "
+                         "file); default: the one beside the pump-curve file, if any")
+    response_time_ms: float = meta(-1.0, "ms", "FALLBACK first-order response time of the pump, used only "
+                                   "without a pump response file (e.g. ε₀ε_r/σ); −1 = not given", lo=-1.0)
+    internal_resistance_Pa_s_m3: float = meta(0.0, "Pa·s/m³", "extra hydraulic resistance of the pump in series "
+                                              "with the slug (delivered p = source p − R·Q); 0 = none", lo=0.0)
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,364 @@
+"""The ring's pump from an ehdflow pump-curve file: per-pair pressure, its Δp–Q characteristic and response.
+
+``load_pump_file`` reads what ``ehdflow pump-curve`` writes (``pump_curve.json``,
+``pump_curve.csv`` beside it, or the folder holding them) into a
+``RingPumpCurve``, a ``PumpCurve`` that also knows
+
+* the calibration it was written with (``scaling``: pairs, arrangement, C_p,
+  C_q, factor mode): the ring's pressure per pair is the pair cell's blocked
+  pressure rise with the file's pressure factor, Δp₀(V) = dp0_pair · f_p, and
+  its free flow Q₀(V) = Q0_pair · f_q (pairs in the ring are in series, so a
+  series stack passes the per-pair free flow);
+* the voltage range of its rows: a drive outside [V_min, V_max] is a
+  ``CaseError`` naming the voltage and the range unless ``extrapolation`` is
+  ``"constant"`` (held at the nearest row) or ``"linear"`` (the last
+  segment's slope); 0 V (pump off) is always allowed;
+* the pump's Δp–Q characteristic per wetted pair. With a per-voltage table
+  (``points[i]["characteristic"]`` in the JSON, or ``pump_characteristic.csv``
+  beside it: ``voltage_kV, flow_rate_per_pair_mL_min, pressure_per_pair_Pa``,
+  unfactored like the curve's per-pair columns) the loss Δp₀ − Δp(Q) is
+  interpolated in Q (linear beyond the table's ends) and in V; without one,
+  the linear characteristic through (0, Δp₀) and (Q₀, 0), i.e. an internal
+  resistance r(V) = Δp₀/Q₀ per wetted pair. With the pump off the
+  resistance is that of the lowest voltage row (the passive channel; exact
+  for a Stokes pump, whose characteristic has a V-independent slope);
+* the pump's response: τ_on, τ_off and the delays of a first-order lag with
+  dead time, per voltage, from ``pump_response.json`` (``ehdflow ring
+  pump-response``), interpolated as τ·V (the ion transit time scales as 1/V)
+  and held as τ·V beyond its voltages; or, only when no response file is
+  given or found, the explicit fallback ``pump.response_time_ms``.
+
+A plain ``voltage_kV,pressure_Pa,flow_rate_mL_min`` table (no JSON) has no
+pair count or calibration of its own: then ``pump.curve_pairs`` must give the
+pairs its pressure belongs to.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from ehdflow.config.units import KV, ML_PER_MIN
+from ehdflow.errors import CaseError
+from ehdflow.pump.table import PumpCurve, load_pump_table, read_table
+
+EXTRAPOLATIONS = ("none", "constant", "linear")
+RANGE_SLACK = 1e-9
+CHARACTERISTIC_CSV = "pump_characteristic.csv"
+RESPONSE_JSON = "pump_response.json"
+
+
+def _factor(mode: str, c: float) -> float:
+    return {"divide": 1.0 / c, "multiply": c, "none": 1.0}[mode]
+
+
+@dataclass(frozen=True)
+class PumpResponse:
+    """First-order lag with dead time per voltage: rows (V [V], τ_on [s], delay_on [s], τ_off [s], delay_off [s])."""
+
+    rows: tuple
+    source: str = ""
+
+    def at(self, voltage: float) -> tuple:
+        """(τ_on, delay_on, τ_off, delay_off) [s] at ``voltage`` [V]: τ·V interpolated linearly in V."""
+        r = np.array(self.rows, dtype=float)
+        v = abs(voltage) if voltage else r[0, 0]
+        out = []
+        for col in (1, 2, 3, 4):
+            tv = np.interp(v, r[:, 0], r[:, col] * r[:, 0])
+            out.append(float(tv / v))
+        return tuple(out)
+
+
+@dataclass(frozen=True)
+class RingPumpCurve(PumpCurve):
+    """A ``PumpCurve`` from an ehdflow pump-curve file (module docstring); pressures already per the file's
+    pairs (``pairs``, may be any positive number), flows [m³/s] the per-pair free flow Q₀ of the series stack."""
+
+    voltage_range: tuple = (0.0, math.inf)   # [V] rows of the file
+    extrapolation: str = "none"
+    scale: float = 1.0                       # factor on the pressure (pump.pressure_scale)
+    characteristics: tuple = ()              # ((V, flows m³/s, pressures Pa per pair), ...), unfactored->factored
+    response: PumpResponse | None = None
+    scaling: dict | None = None              # the file's calibration (pairs, arrangement, Cp, Cq, factor_mode)
+    flow_limited: bool = True                # False: ideal pressure source (pump.characteristic = 'ideal')
+
+    # ---- range -----------------------------------------------------------
+    def check_voltage(self, voltage_V: float) -> None:
+        """CaseError when |voltage_V| is outside the file's range and extrapolation is 'none' (0 V allowed)."""
+        v = abs(voltage_V)
+        lo, hi = self.voltage_range
+        if v == 0.0 or self.extrapolation != "none":
+            return
+        if v < lo * (1 - RANGE_SLACK) or v > hi * (1 + RANGE_SLACK):
+            raise CaseError("drive voltage", f"{v / KV:g} kV",
+                            f"within the pump curve's range {lo / KV:g}-{hi / KV:g} kV ({self.source})",
+                            hint="extend the pump curve, or set pump.extrapolate = 'constant' or 'linear' "
+                                 "(--extrapolate) to use it beyond its rows")
+
+    def _interp(self, voltage_V: float, values) -> float:
+        v = abs(voltage_V)
+        if v == 0.0:
+            return 0.0
+        self.check_voltage(v)
+        V, y = np.asarray(self.voltage_V), np.asarray(values, dtype=float)
+        rows = V > 0
+        Vr, yr = V[rows], y[rows]
+        if self.extrapolation == "linear" and Vr.size >= 2:
+            if v > Vr[-1]:
+                return float(yr[-1] + (yr[-1] - yr[-2]) / (Vr[-1] - Vr[-2]) * (v - Vr[-1]))
+            if v < Vr[0]:
+                return float(max(yr[0] + (yr[1] - yr[0]) / (Vr[1] - Vr[0]) * (v - Vr[0]), 0.0))
+        if self.extrapolation == "constant" and v < Vr[0]:
+            return float(yr[0])
+        return float(np.interp(v, V, y))
+
+    # ---- PumpCurve interface -------------------------------------------------
+    @property
+    def voltage_max(self) -> float:
+        return self.voltage_range[1]
+
+    def pressure(self, voltage_V: float) -> float:
+        """Blocked pressure [Pa] of the file's ``pairs`` at ``voltage_V`` [V], times ``scale``."""
+        return self.scale * self._interp(voltage_V, self.pressure_Pa)
+
+    def pressure_within(self, voltage_V: float) -> float:
+        lo, hi = self.voltage_range
+        if not (lo <= abs(voltage_V) <= hi):
+            return math.nan
+        return self.pressure(voltage_V)
+
+    def flow_rate(self, voltage_V: float) -> float:
+        """Free flow Q₀ [m³/s] of the (series) pump at ``voltage_V`` [V]."""
+        if not self.flow_rate_m3_s:
+            raise CaseError("pump curve", self.source, "a table with a flow_rate_mL_min column")
+        return self._interp(voltage_V, self.flow_rate_m3_s)
+
+    # ---- characteristic --------------------------------------------------------
+    def pair_resistance(self, voltage_V: float) -> float:
+        """Internal resistance r(V) = Δp₀/Q₀ [Pa s/m³] of one wetted pair (linear characteristic)."""
+        if not self.flow_limited or not self.flow_rate_m3_s:
+            return 0.0
+        V = np.asarray(self.voltage_V)
+        v = abs(voltage_V) if voltage_V else float(V[V > 0][0])
+        q = self.flow_rate(v)
+        if q <= 0.0:
+            raise CaseError("pump curve", self.source, f"a free flow > 0 at {v / KV:g} kV (flow-limited pump)")
+        return self.pressure_per_pair(v) / q
+
+    def pair_loss(self, voltage_V: float):
+        """The loss Δp₀ − Δp(Q) [Pa] of one wetted pair as a function of Q [m³/s] at ``voltage_V`` [V], from the
+        per-voltage characteristic tables; None without tables (use ``pair_resistance``)."""
+        if not self.flow_limited or not self.characteristics:
+            return None
+        vs = np.array([c[0] for c in self.characteristics])
+        v = abs(voltage_V) if voltage_V else float(vs[0])
+        self.check_voltage(v)
+        k = int(np.clip(np.searchsorted(vs, v), 1, len(vs) - 1)) if len(vs) > 1 else 0
+        if len(vs) == 1:
+            parts = [(1.0, self.characteristics[0])]
+        else:
+            w = float(np.clip((v - vs[k - 1]) / (vs[k] - vs[k - 1]), 0.0, 1.0))
+            parts = [(1.0 - w, self.characteristics[k - 1]), (w, self.characteristics[k])]
+        s = self.scale
+        tables = [(w, np.asarray(c[1], float), s * (np.asarray(c[2], float)[0] - np.asarray(c[2], float)))
+                  for w, c in parts if w > 0.0]
+
+        def loss(q: float) -> float:
+            total = 0.0
+            for w, qs, ls in tables:
+                if q <= qs[0]:
+                    val = ls[0] + (ls[1] - ls[0]) / (qs[1] - qs[0]) * (q - qs[0])
+                elif q >= qs[-1]:
+                    val = ls[-1] + (ls[-1] - ls[-2]) / (qs[-1] - qs[-2]) * (q - qs[-1])
+                else:
+                    val = float(np.interp(q, qs, ls))
+                total += w * val
+            return total
+
+        return loss
+
+    def response_at(self, voltage_V: float):
+        """(τ_on, delay_on, τ_off, delay_off) [s] at ``voltage_V`` or None (use the fallback)."""
+        return None if self.response is None else self.response.at(voltage_V)
+
+
+# ---------------------------------------------------------------- reading
+
+
+def _resolve(path: Path, key: str) -> tuple:
+    """(json path or None, csv path or None) of a pump-curve file or folder."""
+    if path.is_dir():
+        j, c = path / "pump_curve.json", path / "pump_curve.csv"
+        if not (j.is_file() or c.is_file()):
+            raise CaseError(key, str(path), "a folder holding pump_curve.json or pump_curve.csv")
+        return (j if j.is_file() else None), (c if c.is_file() else None)
+    if not path.is_file():
+        raise CaseError(key, str(path), "an existing pump-curve file (pump_curve.json, a CSV, or their folder)")
+    if path.suffix.lower() == ".json":
+        return path, None
+    sib = path.with_name("pump_curve.json")
+    return (sib if sib.is_file() else None), path
+
+
+def _read_json(path: Path, key: str) -> dict:
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise CaseError(key, str(path), "a readable pump_curve.json", str(exc)) from None
+
+
+def _characteristics(points, fp: float, fq: float, folder: Path, key: str) -> tuple:
+    """Per-voltage Δp(Q) tables per pair, factored: ((V, flows m³/s, pressures Pa), ...) or ()."""
+    tables = {}
+    for pt in points:
+        ch = pt.get("characteristic")
+        if not ch:
+            continue
+        q = [c["flow_rate_per_pair_mL_min"] for c in ch]
+        p = [c["pressure_per_pair_Pa"] for c in ch]
+        tables[float(pt["voltage_kV"])] = (q, p)
+    csv_path = folder / CHARACTERISTIC_CSV
+    if not tables and csv_path.is_file():
+        t = read_table(csv_path, key, ("voltage_kV", "flow_rate_per_pair_mL_min", "pressure_per_pair_Pa"))
+        for v in np.unique(t["voltage_kV"]):
+            sel = t["voltage_kV"] == v
+            tables[float(v)] = (t["flow_rate_per_pair_mL_min"][sel], t["pressure_per_pair_Pa"][sel])
+    out = []
+    for v in sorted(tables):
+        q, p = (np.asarray(a, float) for a in tables[v])
+        order = np.argsort(q)
+        q, p = q[order] * ML_PER_MIN * fq, p[order] * fp
+        if q.size < 2 or np.any(np.diff(q) <= 0) or not np.all(np.isfinite(p)):
+            raise CaseError(f"{key} characteristic at {v:g} kV", q.size,
+                            "at least two distinct, finite (Q, Δp) points")
+        if q[0] > 0:   # anchor Q = 0 on the table's own line (blocked end)
+            q = np.concatenate([[0.0], q])
+            p = np.concatenate([[p[0] - (p[1] - p[0]) / (q[2] - q[1]) * q[1]], p])
+        out.append((v * KV, tuple(q), tuple(p)))
+    return tuple(out)
+
+
+def load_response(path, key: str = "pump.response") -> PumpResponse:
+    """A ``pump_response.json`` (``ehdflow ring pump-response``) as a PumpResponse."""
+    path = Path(path)
+    if not path.is_file():
+        raise CaseError(key, str(path), "an existing pump_response.json")
+    d = _read_json(path, key)
+    rows = []
+    for r in d.get("voltages", []):
+        try:
+            row = (r["voltage_kV"] * KV, r["tau_on_s"], r["delay_on_s"], r["tau_off_s"], r["delay_off_s"])
+        except (KeyError, TypeError):
+            raise CaseError(key, str(path), "voltages[] with voltage_kV, tau_on_s, delay_on_s, tau_off_s, "
+                            "delay_off_s") from None
+        if not all(isinstance(x, (int, float)) and math.isfinite(x) and x >= 0 for x in row) or row[0] <= 0:
+            raise CaseError(f"{key} {path}", row, "finite, non-negative times and a voltage > 0")
+        rows.append(row)
+    if not rows:
+        raise CaseError(key, str(path), "at least one voltage in 'voltages'")
+    rows.sort()
+    return PumpResponse(tuple(rows), str(path))
+
+
+def load_pump_file(path, key: str = "pump.table", curve_pairs: float = 0.0, extrapolation: str = "none",
+                   scale: float = 1.0, characteristic: str = "auto", response=None,
+                   check_pairs: bool = True) -> RingPumpCurve:
+    """The ring's pump from an ehdflow pump-curve file (module docstring).
+
+    ``curve_pairs``: pairs of a plain table without metadata (0: refuse such a table).
+    ``characteristic``: 'auto' or 'characteristic' (flow-limited), 'ideal' (pressure source).
+    ``response``: a pump_response.json path, or None to look for one beside the curve.
+    ``check_pairs``: a ``curve_pairs`` that differs from the file's pairs is an error (else it is ignored:
+    the file's pairs are used).
+    """
+    if extrapolation not in EXTRAPOLATIONS:
+        raise CaseError("pump.extrapolate", extrapolation, "one of " + ", ".join(EXTRAPOLATIONS))
+    path = Path(path)
+    jpath, cpath = _resolve(path, key)
+    folder = (jpath or cpath).parent
+    if jpath is not None:
+        d = _read_json(jpath, key)
+        sc, points = d.get("scaling"), d.get("points")
+        if not isinstance(sc, dict) or not points:
+            raise CaseError(key, str(jpath), "an ehdflow pump_curve.json with 'scaling' and 'points'")
+        try:
+            pairs, mode = float(sc["pairs"]), sc["factor_mode"]
+            fp, fq = _factor(mode, float(sc["Cp"])), _factor(mode, float(sc["Cq"]))
+            V = np.array([p["voltage_kV"] for p in points], float)
+            dp = np.array([p["pressure_per_pair_Pa"] for p in points], float) * fp
+            q0 = np.array([p["flow_rate_per_pair_mL_min"] for p in points], float) * fq
+            P_file = np.array([p["pressure_Pa"] for p in points], float)
+        except (KeyError, TypeError, ValueError) as exc:
+            raise CaseError(key, str(jpath), "an ehdflow pump_curve.json (scaling: pairs, Cp, Cq, factor_mode; "
+                            "points: voltage_kV, pressure_per_pair_Pa, flow_rate_per_pair_mL_min, pressure_Pa)",
+                            f"missing or bad {exc}") from None
+        n_series = pairs if sc.get("arrangement", "series") == "series" else 1.0
+        if not np.allclose(P_file, dp * n_series, rtol=1e-6, atol=1e-12):
+            raise CaseError(key, str(jpath), "pressure_Pa = pressure_per_pair_Pa × pairs × factor of its scaling",
+                            "the file's pump pressure does not follow its own calibration")
+        order = np.argsort(V)
+        V, dp, q0 = V[order], dp[order], q0[order]
+        if check_pairs and curve_pairs and abs(curve_pairs - pairs) > 1e-9 * pairs:
+            raise CaseError("pump.curve_pairs", curve_pairs, f"unset (the pump-curve file gives {pairs:g} pairs)",
+                            hint="the pairs come from the file; scale the pressure with pump.pressure_scale")
+        chars = _characteristics(points, fp, fq, folder, key)
+        src = f"ehdflow pump curve {jpath}"
+        scaling = dict(sc)
+    else:
+        if not curve_pairs:
+            raise CaseError("pump.curve_pairs", None, "the electrode pairs of the plain table " + str(cpath),
+                            hint="a table without its pump_curve.json has no pair count; give pump.curve_pairs, "
+                                 "or point to the ehdflow pump_curve.json")
+        plain = load_pump_table(cpath, 1, key)
+        rows = np.asarray(plain.voltage_V) > 0
+        pairs = float(curve_pairs)
+        V = np.asarray(plain.voltage_V)[rows] / KV
+        dp = np.asarray(plain.pressure_Pa)[rows] / pairs
+        q0 = np.asarray(plain.flow_rate_m3_s)[rows] / ML_PER_MIN
+        chars, src, scaling = (), f"table {cpath}", None
+    if V.size < 1 or V[0] <= 0:
+        raise CaseError(key, str(path), "rows at voltages > 0 kV")
+    if characteristic not in ("auto", "characteristic", "ideal"):
+        raise CaseError("pump.characteristic", characteristic, "one of 'auto', 'characteristic', 'ideal'")
+    resp = None
+    if response:
+        resp = load_response(response, "pump.response")
+    elif (folder / RESPONSE_JSON).is_file():
+        resp = load_response(folder / RESPONSE_JSON, "pump.response")
+    vv = np.concatenate([[0.0], V]) * KV
+    pp = np.concatenate([[0.0], dp * pairs])
+    qq = np.concatenate([[0.0], q0]) * ML_PER_MIN
+    return RingPumpCurve(tuple(vv), tuple(pp), tuple(qq), pairs, src, None, None,
+                         voltage_range=(float(V[0] * KV), float(V[-1] * KV)), extrapolation=extrapolation,
+                         scale=float(scale), characteristics=chars, response=resp, scaling=scaling,
+                         flow_limited=characteristic != "ideal")
+
+
+def with_pressure_per_pair(curve: PumpCurve, pressure_Pa: float, voltage_V: float) -> PumpCurve:
+    """``curve`` scaled so that its pressure per pair at ``voltage_V`` [V] is ``pressure_Pa`` [Pa]."""
+    now = curve.pressure_per_pair(voltage_V)
+    if not now > 0:
+        raise CaseError("pump.pressure_per_pair_Pa", pressure_Pa,
+                        f"a curve with pressure > 0 at drive.voltage_kV = {voltage_V / KV:g}")
+    if isinstance(curve, RingPumpCurve):
+        return replace(curve, scale=curve.scale * pressure_Pa / now)
+    f = pressure_Pa / now
+    return replace(curve, pressure_Pa=tuple(np.asarray(curve.pressure_Pa) * f),
+                   polynomial=None if curve.polynomial is None else tuple(c * f for c in curve.polynomial),
+                   source=f"{curve.source} × {f:.6g}")
+
+
+def scaled(curve: PumpCurve, factor: float) -> PumpCurve:
+    """``curve`` with its pressure times ``factor`` (pump.pressure_scale)."""
+    if factor == 1.0:
+        return curve
+    if isinstance(curve, RingPumpCurve):
+        return replace(curve, scale=curve.scale * factor)
+    return replace(curve, pressure_Pa=tuple(np.asarray(curve.pressure_Pa) * factor),
+                   polynomial=None if curve.polynomial is None else tuple(c * factor for c in curve.polynomial),
+                   source=f"{curve.source} × {factor:.6g}")
