@@ -14,10 +14,12 @@
   ``"constant"`` (held at the nearest row) or ``"linear"`` (the last
   segment's slope); 0 V (pump off) is always allowed;
 * the pump's Δp–Q characteristic per wetted pair. With a per-voltage table
-  (``points[i]["characteristic"]`` in the JSON, or ``pump_characteristic.csv``
-  beside it: ``voltage_kV, flow_rate_per_pair_mL_min, pressure_per_pair_Pa``,
-  unfactored like the curve's per-pair columns) the loss Δp₀ − Δp(Q) is
-  interpolated in Q (linear beyond the table's ends) and in V; without one,
+  (``points[i]["characteristic"]`` in the JSON, samples with
+  ``flow_rate_per_pair_mL_min`` and ``pressure_rise_per_pair_Pa``, or
+  ``pump_characteristic.csv`` beside it with those columns and
+  ``voltage_kV``; unfactored per-pair values, the file's factors applied
+  here) the loss Δp₀ − Δp(Q) is interpolated linearly in Q (extended
+  linearly beyond the table's ends) and in V; without one,
   the linear characteristic through (0, Δp₀) and (Q₀, 0), i.e. an internal
   resistance r(V) = Δp₀/Q₀ per wetted pair. With the pump off the
   resistance is that of the lowest voltage row (the passive channel; exact
@@ -219,15 +221,19 @@ def _characteristics(points, fp: float, fq: float, folder: Path, key: str) -> tu
         ch = pt.get("characteristic")
         if not ch:
             continue
-        q = [c["flow_rate_per_pair_mL_min"] for c in ch]
-        p = [c["pressure_per_pair_Pa"] for c in ch]
+        try:
+            q = [c["flow_rate_per_pair_mL_min"] for c in ch]
+            p = [c.get("pressure_rise_per_pair_Pa", c.get("pressure_per_pair_Pa")) for c in ch]
+        except (KeyError, TypeError, AttributeError):
+            raise CaseError(f"{key} characteristic at {pt.get('voltage_kV')} kV", "(bad samples)",
+                            "samples with flow_rate_per_pair_mL_min and pressure_rise_per_pair_Pa") from None
         tables[float(pt["voltage_kV"])] = (q, p)
     csv_path = folder / CHARACTERISTIC_CSV
     if not tables and csv_path.is_file():
-        t = read_table(csv_path, key, ("voltage_kV", "flow_rate_per_pair_mL_min", "pressure_per_pair_Pa"))
+        t = read_table(csv_path, key, ("voltage_kV", "flow_rate_per_pair_mL_min", "pressure_rise_per_pair_Pa"))
         for v in np.unique(t["voltage_kV"]):
             sel = t["voltage_kV"] == v
-            tables[float(v)] = (t["flow_rate_per_pair_mL_min"][sel], t["pressure_per_pair_Pa"][sel])
+            tables[float(v)] = (t["flow_rate_per_pair_mL_min"][sel], t["pressure_rise_per_pair_Pa"][sel])
     out = []
     for v in sorted(tables):
         q, p = (np.asarray(a, float) for a in tables[v])

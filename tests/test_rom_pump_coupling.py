@@ -35,7 +35,7 @@ def write_pump_curve(folder, pairs=7, cp=3.0, cq=2.0, mode="divide", q_scale=1.0
         if characteristic:
             qs = np.linspace(0.0, q, 5)
             pt["characteristic"] = [{"flow_rate_per_pair_mL_min": float(x),
-                                     "pressure_per_pair_Pa": float(characteristic(dp, q, x))} for x in qs]
+                                     "pressure_rise_per_pair_Pa": float(characteristic(dp, q, x))} for x in qs]
         points.append(pt)
     data = {"scaling": {"pairs": pairs, "arrangement": "series", "Cp": cp, "Cq": cq, "factor_mode": mode},
             "points": points}
