@@ -84,7 +84,8 @@ class PairCharacteristic:
 
 def pair_characteristic(grid, rho: float, mu: float, body_force=None, solid=None, depth: float = 8e-3,
                         n_points: int = 5, face_force=None, tol: float = 1e-10,
-                        flow_tol: float = 1e-9, max_secant: int = 20, pairs_per_cell: int = 1) -> PairCharacteristic:
+                        flow_tol: float = 1e-9, max_secant: int = 20, pairs_per_cell: int = 1,
+                        convection_scheme: str = "central") -> PairCharacteristic:
     """Free flow, blocked pressure rise and Δp(Q) curve of one periodic pair cell.
 
     grid must be periodic in x (length L = grid.length [m]); body_force (fx, fy)
@@ -94,6 +95,7 @@ def pair_characteristic(grid, rho: float, mu: float, body_force=None, solid=None
     (one step when the flow is linear in G); n_points >= 2 loads
     Δp = Δp₀ k / (n_points - 1) are sampled. A cell of ``pairs_per_cell``
     pairs in series reports the pressure rise per pair, −G L / pairs_per_cell.
+    ``convection_scheme``: of the momentum equation (``flow.convection``).
     """
     if not grid.periodic_x:
         raise CaseError("grid.periodic_x", False, "True (a pair cell is periodic in x)")
@@ -102,7 +104,8 @@ def pair_characteristic(grid, rho: float, mu: float, body_force=None, solid=None
     if n_points < 2:
         raise CaseError("flow.n_points", n_points, ">= 2")
     L, h = grid.length / pairs_per_cell, grid.height
-    kw = dict(body_force=body_force, solid=solid, face_force=face_force, tol=tol)
+    kw = dict(body_force=body_force, solid=solid, face_force=face_force, tol=tol,
+              convection_scheme=convection_scheme)
 
     free = solve_steady_flow(grid, rho, mu, **kw)
     q0 = free.flow_rate

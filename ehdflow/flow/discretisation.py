@@ -6,7 +6,12 @@ Momentum (per unit volume, N/m³), divided form on each velocity control volume:
     div(u) = 0
 
 Convection is the conservative second-order central (Harlow–Welch) form with
-linear interpolation weights, viscous terms are second-order central with a
+linear interpolation weights (``convection_scheme = "central"``, the default),
+or that flux with an upwind correction, F = U φ_c − c(U) Δφ, that bounds it
+at high cell Reynolds number (``"upwind"``: first order; ``"hybrid"``: central
+where the cell Reynolds number is below 2, upwind above; see
+``flow.convection``). Every face flux is corrected on the face where the
+central flux lives: u·u at cell centres and u·v at corners. Viscous terms are second-order central with a
 quadratic no-slip closure at walls and solid surfaces, the body force ``f`` is
 given at cell centres and interpolated linearly to the faces (or given directly
 on the faces). The pressure level is fixed by setting p = 0 in one reference
@@ -21,6 +26,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
+from ehdflow.flow.convection import check_scheme, upwind_coefficient
 from ehdflow.flow.staggered import Axis, wall_flux_operator
 
 
@@ -36,10 +42,14 @@ class MACSystem:
     """Operators and bookkeeping for one grid + solid mask + wall setup.
 
     Unknown vector ``x = [u_free, v_free, p_fluid_except_reference]``.
+    ``convection_scheme`` (an attribute, read at every residual and Jacobian
+    evaluation): one of ``flow.convection.SCHEMES``.
     """
 
-    def __init__(self, grid, solid=None, lid_velocity: float = 0.0, periodic_y: bool = False):
+    def __init__(self, grid, solid=None, lid_velocity: float = 0.0, periodic_y: bool = False,
+                 convection_scheme: str = "central"):
         self.grid = grid
+        self.convection_scheme = check_scheme(convection_scheme)
         ax = Axis(np.asarray(grid.xf), bool(grid.periodic_x))
         ay = Axis(np.asarray(grid.yf), bool(periodic_y))
         self.ax, self.ay = ax, ay
@@ -135,6 +145,22 @@ class MACSystem:
         self.cdv = R(cells_diff_v, vf)
         self.kdu = R(corners_diff_u, uf)     # corner field -> u rows
         self.kdv = R(corners_diff_v, vf)
+        # upwind corrections: jumps of the advected component across each flux face, interpolation
+        # weights and node distances (``flow.convection``)
+        self.ju_cells = C(kron(ax.jump_to_cells(), Iy), uf)       # u_{i+1} - u_i at cells
+        self.jv_cells = C(kron(Ix, ay.jump_to_cells()), vf)       # v_{j+1} - v_j at cells
+        self.ju_corners = C(kron(Ifx, ay.jump_to_faces()), uf)    # u_j - u_{j-1} at corners (0 on walls)
+        self.jv_corners = C(kron(ax.jump_to_faces(), Ify), vf)    # v_i - v_{i-1} at corners
+        half_u = np.full(nx * ny, 0.5)
+        wb_y, wa_y = (np.broadcast_to(w[None, :], (nfx, nfy)).ravel() for w in ay.face_weights())
+        wb_x, wa_x = (np.broadcast_to(w[:, None], (nfx, nfy)).ravel() for w in ax.face_weights())
+        self._w = {"cu": (half_u, half_u), "cv": (half_u, half_u), "ku": (wb_y, wa_y), "kv": (wb_x, wa_x)}
+        with np.errstate(divide="ignore"):
+            self._inv_delta = {
+                "cu": 1.0 / np.broadcast_to(ax.widths[:, None], (nx, ny)).ravel(),
+                "cv": 1.0 / np.broadcast_to(ay.widths[None, :], (nx, ny)).ravel(),
+                "ku": 1.0 / np.broadcast_to(ay.centre_distance()[None, :], (nfx, nfy)).ravel(),
+                "kv": 1.0 / np.broadcast_to(ax.centre_distance()[:, None], (nfx, nfy)).ravel()}
         # body force interpolation cell -> faces
         self.force_to_u = R(kron(ax.to_faces(), Iy), uf)
         self.force_to_v = R(kron(Ix, ay.to_faces()), vf)
@@ -170,10 +196,42 @@ class MACSystem:
     def residual(self, x, rho, mu, fu, fv):
         """Residual vector [momentum u, momentum v, continuity, gauge]."""
         u, v, p, _ = self.split(x)
-        ru = rho * self._conv_u(u, v) - mu * (self.lap_u @ u + self.b_lap_u) + self.grad_x @ p - fu
-        rv = rho * self._conv_v(u, v) - mu * (self.lap_v @ v + self.b_lap_v) + self.grad_y @ p - fv
+        cu, cv = self._convection(u, v, mu / rho) if rho != 0.0 else (0.0, 0.0)
+        ru = rho * cu - mu * (self.lap_u @ u + self.b_lap_u) + self.grad_x @ p - fu
+        rv = rho * cv - mu * (self.lap_v @ v + self.b_lap_v) + self.grad_y @ p - fv
         rc = self.div_x @ u + self.div_y @ v
         return np.concatenate([ru, rv, rc])
+
+    def _corrections(self, u, v, nu):
+        """{face set: (c, dc/dU, jump)} of the upwind corrections (empty for the central scheme).
+
+        Face sets: ``cu`` u·u at cells (advecting u_c), ``cv`` v·v at cells
+        (v_c), ``ku`` u·v at corners advecting u with v_k, ``kv`` advecting v
+        with u_k.
+        """
+        scheme = check_scheme(self.convection_scheme)
+        if scheme == "central":
+            return {}
+        uc, vc, uk, vk = self._parts(u, v)
+        adv = {"cu": uc, "cv": vc, "ku": vk, "kv": uk}
+        jump = {"cu": self.ju_cells @ u, "cv": self.jv_cells @ v, "ku": self.ju_corners @ u,
+                "kv": self.jv_corners @ v}
+        out = {}
+        for k, U in adv.items():
+            wb, wa = self._w[k]
+            c, dc = upwind_coefficient(U, wb, wa, nu * self._inv_delta[k], scheme)
+            out[k] = (c, dc, jump[k])
+        return out
+
+    def _convection(self, u, v, nu):
+        """(∇·(u u))_x on the u rows and (∇·(u v))_y on the v rows, with the scheme's corrections."""
+        cu, cv = self._conv_u(u, v), self._conv_v(u, v)
+        corr = self._corrections(u, v, nu)
+        if corr:
+            k = {name: c * j for name, (c, _, j) in corr.items()}
+            cu = cu - self.cdu @ k["cu"] - self.kdu @ k["ku"]
+            cv = cv - self.kdv @ k["kv"] - self.cdv @ k["cv"]
+        return cu, cv
 
     def _parts(self, u, v):
         uc = self.u_cells @ u
@@ -203,6 +261,16 @@ class MACSystem:
             Juv = rho * (self.kdu @ dg(uk) @ self.v_corners)
             Jvu = rho * (self.kdv @ dg(vk) @ self.u_corners)
             Jvv = Jvv + rho * (self.kdv @ dg(uk) @ self.v_corners + self.cdv @ dg(2 * vc) @ self.v_cells)
+            corr = self._corrections(u, v, mu / rho)
+            if corr:  # d(c(U) Δφ) = c'(U) Δφ dU + c(U) dΔφ
+                (c_cu, d_cu, j_cu), (c_cv, d_cv, j_cv) = corr["cu"], corr["cv"]
+                (c_ku, d_ku, j_ku), (c_kv, d_kv, j_kv) = corr["ku"], corr["kv"]
+                Juu = Juu - rho * (self.cdu @ (dg(d_cu * j_cu) @ self.u_cells + dg(c_cu) @ self.ju_cells)
+                                   + self.kdu @ dg(c_ku) @ self.ju_corners)
+                Juv = Juv - rho * (self.kdu @ dg(d_ku * j_ku) @ self.v_corners)
+                Jvu = Jvu - rho * (self.kdv @ dg(d_kv * j_kv) @ self.u_corners)
+                Jvv = Jvv - rho * (self.kdv @ dg(c_kv) @ self.jv_corners
+                                   + self.cdv @ (dg(d_cv * j_cv) @ self.v_cells + dg(c_cv) @ self.jv_cells))
         if mass_coefficient:
             Juu = Juu + mass_coefficient * sp.identity(self.n_u)
             Jvv = Jvv + mass_coefficient * sp.identity(self.n_v)

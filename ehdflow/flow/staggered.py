@@ -119,6 +119,32 @@ class Axis:
         i = np.arange(n)
         return sp.csr_matrix((np.full(2 * n, 0.5), (np.r_[i, i], np.r_[i, (i + 1) % nf])), shape=(n, nf))
 
+    def jump_to_cells(self) -> sp.csr_matrix:
+        """faces -> cells: g[k+1] - g[k] (the difference of the two faces of each cell)."""
+        return (sp.diags(self.widths) @ self.divergence()).tocsr()
+
+    def jump_to_faces(self) -> sp.csr_matrix:
+        """cells -> faces: c[k] - c[k-1] across each interior face (wrapped if periodic); 0 on walls."""
+        n, nf = self.n, self.nf
+        k = np.arange(nf)
+        kk = k[(k > 0) & (k < n)] if not self.periodic else k
+        rows = np.r_[kk, kk]
+        cols = np.r_[(kk - 1) % n, kk % n]
+        vals = np.r_[-np.ones(kk.size), np.ones(kk.size)]
+        return sp.csr_matrix((vals, (rows, cols)), shape=(nf, n))
+
+    def face_weights(self) -> tuple[np.ndarray, np.ndarray]:
+        """(w_below, w_above): the weights of the cell before and after each face in :meth:`to_faces` (0 on walls)."""
+        n, nf = self.n, self.nf
+        lo, hi = self.below(), self.above()
+        k = np.arange(nf)
+        inner = (k > 0) & (k < n) if not self.periodic else np.ones(nf, bool)
+        wb, wa = np.zeros(nf), np.zeros(nf)
+        tot = lo[inner] + hi[inner]
+        wb[inner] = hi[inner] / tot
+        wa[inner] = lo[inner] / tot
+        return wb, wa
+
     def face_lap(self) -> sp.csr_matrix:
         """Second difference of a face-located quantity (faces -> faces)."""
         return (self.gradient() @ self.divergence()).tocsr()

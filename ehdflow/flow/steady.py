@@ -70,7 +70,7 @@ def newton_solve(system: MACSystem, x0, rho, mu, fu, fv, tol, max_iter, r_ref, h
 def solve_steady_flow(grid, rho: float, mu: float, body_force=None, solid=None,
                       pressure_gradient: float = 0.0, lid_velocity: float = 0.0,
                       tol: float = 1e-10, max_iter: int = 30, initial=None,
-                      face_force=None, continuation_steps: int = 8):
+                      face_force=None, continuation_steps: int = 8, convection_scheme: str = "central"):
     """Steady incompressible Navier–Stokes flow on ``grid``.
 
     Parameters
@@ -91,6 +91,7 @@ def solve_steady_flow(grid, rho: float, mu: float, body_force=None, solid=None,
         (x-faces (nx+1, ny), y-faces (nx, ny+1)) [N/m³], added to body_force.
     continuation_steps : maximum number of density-continuation stages tried
         when Newton from the Stokes solution fails.
+    convection_scheme : "central" (default), "upwind" or "hybrid" (``flow.convection``).
 
     Returns a FlowSolution; raises ConvergenceError if the tolerance is not reached.
     """
@@ -98,7 +99,7 @@ def solve_steady_flow(grid, rho: float, mu: float, body_force=None, solid=None,
     body_force, solid, face_force = check_inputs(grid, params, body_force, solid, face_force)
     if not (0 < tol < 1):
         raise CaseError("flow.tol", tol, "0 < tol < 1")
-    system = MACSystem(grid, solid, lid_velocity=lid_velocity)
+    system = MACSystem(grid, solid, lid_velocity=lid_velocity, convection_scheme=convection_scheme)
     fu, fv = system.forcing(body_force, face_force, pressure_gradient)
     x0 = np.zeros(system.n_unknowns)
     r0 = system.residual_norm(system.residual(x0, rho, mu, fu, fv), mu)

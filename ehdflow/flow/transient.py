@@ -65,7 +65,7 @@ def solve_transient_flow(grid, rho: float, mu: float, dt: float, t_end: float, b
                          solid=None, pressure_gradient: float = 0.0, lid_velocity: float = 0.0,
                          initial=None, periodic_y: bool = False, face_force=None,
                          newton_tol: float = 1e-10, max_newton: int = 20,
-                         steady_tol: float | None = None) -> TransientFlowResult:
+                         steady_tol: float | None = None, convection_scheme: str = "central") -> TransientFlowResult:
     """Integrate incompressible Navier–Stokes from ``initial`` to ``t_end`` with step ``dt`` [s].
 
     Same physics arguments as :func:`solve_steady_flow`. ``initial`` is None
@@ -76,7 +76,8 @@ def solve_transient_flow(grid, rho: float, mu: float, dt: float, t_end: float, b
     (relative to the largest of the step's initial residual, the forcing and
     rho max|u| / dt) below
     ``newton_tol`` or ConvergenceError is raised. ``steady_tol`` [1/s] stops the
-    run once max|u^{n+1} - u^n| / (dt max|u|) falls below it.
+    run once max|u^{n+1} - u^n| / (dt max|u|) falls below it. ``convection_scheme``:
+    "central" (default), "upwind" or "hybrid" (``flow.convection``).
     """
     params = FlowParameters(rho=rho, mu=mu, pressure_gradient=pressure_gradient,
                             lid_velocity=lid_velocity, periodic_y=periodic_y)
@@ -87,7 +88,8 @@ def solve_transient_flow(grid, rho: float, mu: float, dt: float, t_end: float, b
     if not (dt > 0 and t_end > 0 and np.isfinite(dt) and np.isfinite(t_end)):
         raise CaseError("flow.dt", (dt, t_end), "dt > 0 and t_end > 0 (seconds)")
     body_force, solid, face_force = check_inputs(grid, params, body_force, solid, face_force)
-    system = MACSystem(grid, solid, lid_velocity=lid_velocity, periodic_y=periodic_y)
+    system = MACSystem(grid, solid, lid_velocity=lid_velocity, periodic_y=periodic_y,
+                       convection_scheme=convection_scheme)
     fu, fv = system.forcing(body_force, face_force, pressure_gradient)
     nu_, nv_ = system.n_u, system.n_v
     x = _initial_state(system, grid, initial)

@@ -65,7 +65,7 @@ def _characteristic(problem, case, result):
                                face_force=face, depth=problem.geometry.depth,
                                n_points=max(case.flow.load_points, case.pump.characteristic_points),
                                tol=case.flow.tol,
-                               pairs_per_cell=problem.pairs_per_cell)
+                               pairs_per_cell=problem.pairs_per_cell, convection_scheme=case.flow.convection_scheme)
 
 
 def pair_pump_point(problem, case, voltage: float, model, state=None, log=None) -> PumpPoint:
