@@ -132,6 +132,7 @@ class CoupledPair:
             liq = self.case.liquid
             rho = liq.density_kg_m3 if self.case.flow.inertia else 0.0
             self.system = CoupledSystem(ch, ~self.problem.tags.fluid, rho, liq.viscosity_Pa_s)
+            self.system.flow.convection_scheme = self.case.flow.convection_scheme  # [flow] convection_scheme
         return self.system
 
     def _cold(self, voltage):
