@@ -193,12 +193,15 @@ def robot_dict(base: dict, values: dict) -> dict:
     scale = values.get("pump.pressure_scale")
     if scale is not None:
         pump = raw.setdefault("pump", {})
-        if pump.get("source", "polynomial") != "polynomial":
-            raise CaseError("unknowns.pump.pressure_scale", scale, "a robot with pump.source = 'polynomial'")
-        from ehdflow.config.paper import PAPER_EQ8
+        if pump.get("source", "polynomial") != "polynomial":   # a pump-curve file: the [pump] key scales it
+            if pump.get("pressure_per_pair_Pa", 0):
+                raise CaseError("unknowns.pump.pressure_scale", scale, "a robot without pump.pressure_per_pair_Pa")
+            pump["pressure_scale"] = pump.get("pressure_scale", 1.0) * scale
+        else:
+            from ehdflow.config.paper import PAPER_EQ8
 
-        a, b = pump.get("pressure_coefficients_Pa", PAPER_EQ8)
-        pump["pressure_coefficients_Pa"] = [a * scale, b * scale]
+            a, b = pump.get("pressure_coefficients_Pa", PAPER_EQ8)
+            pump["pressure_coefficients_Pa"] = [a * scale, b * scale]
     s = values.get("ring.radius_scale")
     if s is not None:
         ring = raw.setdefault("ring", {})

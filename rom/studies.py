@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ehdflow.config.units import KV, ML, MM
+from ehdflow.config.units import KV, ML, ML_PER_MIN, MM
 from ehdflow.io.atomic import write_json_atomic
 from ehdflow.io.figures import new_figure, outside_legend, save_figure, series_label
 from ehdflow.io.tables import write_csv
@@ -46,6 +46,19 @@ def write_meta(path, params, study: str, options: dict, summary: dict):
     return write_json_atomic(path, with_metadata({"study": study, "options": options, "summary": summary,
                                                   "params_SI": params.as_dict(), "source": params.source},
                                                  config, tool=f"ehdflow ring {study}"))
+
+
+def pump_flow_summary(params, res, voltage) -> dict:
+    """The slug's largest relative flow while on against the pump's free flow Q0(V) (None where unknown)."""
+    ratio = getattr(res, "flow_ratio", None)
+    curve = params.pump.curve
+    try:
+        q0 = curve.flow_rate(voltage) / ML_PER_MIN if curve.flow_rate_m3_s else None
+    except Exception:  # noqa: BLE001 - outside the range or no flow column
+        q0 = None
+    return {"pump_free_flow_mL_min": q0, "relative_flow_over_pump_free_flow": ratio,
+            "pump_flow_exceeded": None if ratio is None else bool(ratio > 1.0 + 1e-6),
+            "pump_flow_limited": bool(getattr(curve, "flow_limited", False))}
 
 
 def _run(params, voltage, frequency, duty, duration, model=None):
@@ -144,7 +157,8 @@ def time_response(params, out_dir, voltage=4.5e3, frequency=5.0, duty=0.7, durat
     save_figure(fig, out / f"{name}.png", bbox_inches="tight")
     summary = {**mo.summary(),
                "slug_angle_peak_to_peak_deg": float(np.degrees(np.ptp(res.psi[len(t) // 2:]))),
-               "mode_switches": res.switches, "classifier": thresholds_summary(params.classifier)}
+               "mode_switches": res.switches, "classifier": thresholds_summary(params.classifier),
+               **pump_flow_summary(params, res, voltage)}
     write_meta(out / f"{name}.json", params, name,
                {"voltage_V": voltage, "frequency_Hz": frequency, "duty": duty,
                 "duration_s": duration}, summary)

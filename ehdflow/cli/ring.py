@@ -29,6 +29,8 @@ EXAMPLES = {
     "regime-map": "example: ehdflow ring regime-map --voltages-kV 2 6 9 "
                   "--duties 0.1 0.9 9 --out out/ring",
     "fill-sweep": "example: ehdflow ring fill-sweep --voltage-kV 5 --out out/ring",
+    "pump-response": "example: ehdflow ring pump-response cases/paper_pump_injection.toml --voltages-kV 1 2 "
+                     "--set grid.h_min_mm=0.03 --set grid.h_max_mm=0.2 --out out/pump_curve",
     "identify": "example: ehdflow ring identify --spec cases/ring/identify_paper.toml --samples 200 "
                 "--workers 2 --out out/identify",
 }
@@ -37,27 +39,42 @@ EXAMPLES = {
 def _common(p):
     p.add_argument("--params", default=str(PAPER_ROBOT), metavar="TOML",
                    help="robot case file (default: the shipped paper robot)")
-    p.add_argument("--pump-table", default=None, metavar="CSV",
-                   help="pump curve CSV (voltage_kV,pressure_Pa,flow_rate_mL_min)")
+    p.add_argument("--pump-table", default=None, metavar="FILE",
+                   help="ehdflow pump curve (pump_curve.json, its pump_curve.csv or their folder: pairs, C_p, C_q, "
+                        "voltage range and Δp–Q characteristic from the file), or a plain "
+                        "voltage_kV,pressure_Pa,flow_rate_mL_min CSV (pairs from pump.curve_pairs)")
+    p.add_argument("--extrapolate", default=None, choices=("none", "constant", "linear"),
+                   help="a drive outside the pump curve's voltage range: none (error, default pump.extrapolate), "
+                        "constant or linear")
+    p.add_argument("--pump-response", default=None, metavar="JSON",
+                   help="pump_response.json of `ehdflow ring pump-response` (default: pump.response, or the one "
+                        "beside the pump curve; else the fallback pump.response_time_ms)")
     p.add_argument("--out", default="out/ring", metavar="DIR", help="output directory")
     add_quiet_option(p)
     add_figure_option(p)
 
 
 def _load(ns):
-    return load_params(ns.params, pump_table=ns.pump_table)
+    return load_params(ns.params, pump_table=ns.pump_table,
+                       pump_options={"extrapolate": ns.extrapolate, "response": ns.pump_response})
 
 
 def _check_table(ns, params, voltages) -> None:
-    """Warn (once) when a drive voltage lies beyond the pump table: the pressure is held at its last value."""
+    """Every drive voltage within the pump curve's range (CaseError naming it and the range), unless
+    extrapolation was asked for: then a warning that the curve is used beyond its rows."""
     import sys
 
     curve = params.pump.curve
-    top = max(voltages)
-    if not curve.is_fallback and top > curve.voltage_max * (1 + 1e-9):
-        print(f"WARNING: {top / KV:g} kV is beyond the pump table {curve.source} "
-              f"(up to {curve.voltage_max / KV:g} kV): the pressure is held at its last value there; "
-              "extend the table (--pump-table, pump.table) or lower --voltage-kV", file=sys.stderr)
+    check = getattr(curve, "check_voltage", None)
+    if check is None:
+        return
+    for v in voltages:
+        check(v)
+    lo, hi = curve.voltage_range
+    out = [v for v in voltages if v and not (lo * (1 - 1e-9) <= abs(v) <= hi * (1 + 1e-9))]
+    if out:
+        print(f"WARNING: {', '.join(f'{v / KV:g}' for v in out)} kV outside the pump curve {curve.source} "
+              f"({lo / KV:g}-{hi / KV:g} kV): extrapolated ({curve.extrapolation})", file=sys.stderr)
 
 
 def _report(summary, ns=None) -> int:
@@ -179,6 +196,39 @@ def _count_samples(value) -> int:
     return value
 
 
+def _pump_response(ns) -> int:
+    from ehdflow.jobs.pump_response import pump_response
+
+    volts = [float(v) for v in ns.voltages_kV]
+    d = pump_response(ns.case, volts, ns.out, ns.set or (), log=None if ns.quiet else print,
+                      steps_per_transit=ns.steps_per_transit, on_transit_times=ns.on_transit_times,
+                      off_transit_times=ns.off_transit_times)
+    keep = ("voltage_kV", "tau_on_s", "delay_on_s", "tau_off_s", "delay_off_s", "steady_pressure_per_pair_Pa",
+            "transit_time_s", "off_note")
+    return _report({"law": d["law"], "out": str(ns.out),
+                    "voltages": [{**{k: r[k] for k in keep}, "on_rms_residual": r["on_fit"]["rms_residual"],
+                                  "off_rms_residual": r["off_fit"]["rms_residual"]} for r in d["voltages"]]}, ns)
+
+
+def add_pump_response_parser(sub, fmt):
+    """``ring pump-response``: the pump's step response from the blocked pair cell (ehdflow.jobs.pump_response)."""
+    p = sub.add_parser("pump-response", help="pump response times from a transient solve of the pair cell",
+                       description="BDF2 step on (from rest) and off (from the steady blocked state) of the "
+                                   "blocked pair cell, fitted to a first-order lag with dead time; writes "
+                                   "pump_response.json for the ring (docs/ring_model.md).",
+                       epilog=EXAMPLES["pump-response"], formatter_class=fmt)
+    p.add_argument("case", help="EHD case file of the pump (the one its pump curve was computed from)")
+    p.add_argument("--voltages-kV", type=float, nargs="+", required=True, help="voltages of the step [kV]")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="case override (repeatable)")
+    p.add_argument("--steps-per-transit", type=int, default=20, help="BDF2 steps per ion transit time")
+    p.add_argument("--on-transit-times", type=float, default=10.0, help="length of the step-on run")
+    p.add_argument("--off-transit-times", type=float, default=5.0, help="length of the step-off run")
+    p.add_argument("--out", default="out/pump_response", metavar="DIR", help="output directory")
+    add_quiet_option(p)
+    p.set_defaults(func=_pump_response)
+    return p
+
+
 def add_identify_parser(sub, fmt):
     """``ring identify``: the paper's claims against sampled unknowns (rom.identify)."""
     from ehdflow.cli.options import add_execution_options
@@ -202,7 +252,8 @@ def add_ring_parser(subparsers):
                                  description="Reduced-order ring-robot model (docs/ring_model.md).",
                                  epilog="examples:\n" + "\n".join(
                                      "  " + EXAMPLES[k].removeprefix("example: ")
-                                     for k in ("simulate", "duty-sweep", "regime-map", "fill-sweep", "identify")),
+                                     for k in ("simulate", "duty-sweep", "regime-map", "fill-sweep", "identify",
+                                               "pump-response")),
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = ring.add_subparsers(dest="ring_command", required=True)
     fmt = argparse.RawDescriptionHelpFormatter
@@ -247,4 +298,5 @@ def add_ring_parser(subparsers):
                    metavar=("FIRST", "LAST", "N"))
     p.set_defaults(func=_fill_sweep)
     add_identify_parser(sub, fmt)
+    add_pump_response_parser(sub, fmt)
     return ring
