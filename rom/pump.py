@@ -9,10 +9,11 @@
   pressure rise with the file's pressure factor, Δp₀(V) = dp0_pair · f_p, and
   its free flow Q₀(V) = Q0_pair · f_q (pairs in the ring are in series, so a
   series stack passes the per-pair free flow);
-* the voltage range of its rows: a drive outside [V_min, V_max] is a
+* the voltage range of its rows: a drive above the last row V_max is a
   ``CaseError`` naming the voltage and the range unless ``extrapolation`` is
-  ``"constant"`` (held at the nearest row) or ``"linear"`` (the last
-  segment's slope); 0 V (pump off) is always allowed;
+  ``"constant"`` (held at the last row) or ``"linear"`` (the last segment's
+  slope); between 0 V (pump off: no pressure, no flow, known exactly) and the
+  first row the curve is interpolated linearly to that point;
 * the pump's Δp–Q characteristic per wetted pair. With a per-voltage table
   (``points[i]["characteristic"]`` in the JSON, samples with
   ``flow_rate_per_pair_mL_min`` and ``pressure_rise_per_pair_Pa``, or
@@ -91,14 +92,18 @@ class RingPumpCurve(PumpCurve):
 
     # ---- range -----------------------------------------------------------
     def check_voltage(self, voltage_V: float) -> None:
-        """CaseError when |voltage_V| is outside the file's range and extrapolation is 'none' (0 V allowed)."""
+        """CaseError when |voltage_V| is above the file's last row and extrapolation is 'none'.
+
+        Below the first row the curve is interpolated to the pump-off point (0 V: no pressure, no flow), a
+        known point rather than an extrapolation."""
         v = abs(voltage_V)
         lo, hi = self.voltage_range
         if v == 0.0 or self.extrapolation != "none":
             return
-        if v < lo * (1 - RANGE_SLACK) or v > hi * (1 + RANGE_SLACK):
+        if v > hi * (1 + RANGE_SLACK):
             raise CaseError("drive voltage", f"{v / KV:g} kV",
-                            f"within the pump curve's range {lo / KV:g}-{hi / KV:g} kV ({self.source})",
+                            f"within the pump curve's range 0-{hi / KV:g} kV (rows {lo / KV:g}-{hi / KV:g} kV, "
+                            f"0 kV: pump off) ({self.source})",
                             hint="extend the pump curve, or set pump.extrapolate = 'constant' or 'linear' "
                                  "(--extrapolate) to use it beyond its rows")
 
@@ -110,13 +115,8 @@ class RingPumpCurve(PumpCurve):
         V, y = np.asarray(self.voltage_V), np.asarray(values, dtype=float)
         rows = V > 0
         Vr, yr = V[rows], y[rows]
-        if self.extrapolation == "linear" and Vr.size >= 2:
-            if v > Vr[-1]:
-                return float(yr[-1] + (yr[-1] - yr[-2]) / (Vr[-1] - Vr[-2]) * (v - Vr[-1]))
-            if v < Vr[0]:
-                return float(max(yr[0] + (yr[1] - yr[0]) / (Vr[1] - Vr[0]) * (v - Vr[0]), 0.0))
-        if self.extrapolation == "constant" and v < Vr[0]:
-            return float(yr[0])
+        if self.extrapolation == "linear" and Vr.size >= 2 and v > Vr[-1]:
+            return float(yr[-1] + (yr[-1] - yr[-2]) / (Vr[-1] - Vr[-2]) * (v - Vr[-1]))
         return float(np.interp(v, V, y))
 
     # ---- PumpCurve interface -------------------------------------------------
@@ -203,8 +203,8 @@ def _resolve(path: Path, key: str) -> tuple:
         raise CaseError(key, str(path), "an existing pump-curve file (pump_curve.json, a CSV, or their folder)")
     if path.suffix.lower() == ".json":
         return path, None
-    sib = path.with_name("pump_curve.json")
-    return (sib if sib.is_file() else None), path
+    sib = path.with_name("pump_curve.json")   # only ehdflow's own pump_curve.csv has its JSON beside it
+    return (sib if path.name == "pump_curve.csv" and sib.is_file() else None), path
 
 
 def _read_json(path: Path, key: str) -> dict:
@@ -368,3 +368,26 @@ def scaled(curve: PumpCurve, factor: float) -> PumpCurve:
     return replace(curve, pressure_Pa=tuple(np.asarray(curve.pressure_Pa) * factor),
                    polynomial=None if curve.polynomial is None else tuple(c * factor for c in curve.polynomial),
                    source=f"{curve.source} × {factor:.6g}")
+
+
+def recalibrated(source, cp: float, cq: float, out_dir) -> Path:
+    """A copy of the pump-curve JSON ``source`` (a file or its folder) with the calibration C_p, C_q (same
+    factor mode) in its scaling and its pump columns (pressure_Pa, flow_rate_mL_min) recomputed from the
+    per-pair ones; written atomically as ``out_dir/pump_curve.json``, which it returns."""
+    from ehdflow.io.atomic import write_json_atomic
+
+    src = Path(source)
+    src = src / "pump_curve.json" if src.is_dir() else src
+    d = _read_json(src, "pump curve")
+    sc = dict(d["scaling"])
+    sc.update({"Cp": float(cp), "Cq": float(cq), "recalibrated_from": str(src)})
+    fp, fq = _factor(sc["factor_mode"], cp), _factor(sc["factor_mode"], cq)
+    series = sc.get("arrangement", "series") == "series"
+    n_p, n_q = (sc["pairs"], 1) if series else (1, sc["pairs"])
+    pts = []
+    for p in d["points"]:
+        pts.append({**p, "pressure_Pa": p["pressure_per_pair_Pa"] * n_p * fp,
+                    "flow_rate_mL_min": p["flow_rate_per_pair_mL_min"] * n_q * fq})
+    out = Path(out_dir) / "pump_curve.json"
+    write_json_atomic(out, {**d, "scaling": sc, "points": pts})
+    return out

@@ -85,10 +85,12 @@ def test_drive_outside_the_table_raises_unless_extrapolation_is_asked_for(tmp_pa
     m = RingModel.from_params(p)
     with pytest.raises(CaseError) as exc:
         simulate(m, 4.5 * KV, 5.0, 0.7, 0.5)
-    assert "4.5 kV" in str(exc.value) and "1-3 kV" in str(exc.value)
-    with pytest.raises(CaseError):
-        p.pump.curve.pressure(0.5 * KV)            # below the first row, too
-    assert p.pump.curve.pressure(0.0) == 0.0       # the pump off is always allowed
+    assert "4.5 kV" in str(exc.value) and "0-3 kV" in str(exc.value)
+    with pytest.raises(CaseError, match="3.5 kV"):
+        p.pump.curve.flow_rate(3.5 * KV)
+    assert p.pump.curve.pressure(0.0) == 0.0       # the pump off is always allowed ...
+    # ... and below the first row the curve runs linearly to it
+    assert p.pump.curve.pressure(0.5 * KV) == pytest.approx(0.5 * 12 * 7 / 3.0, rel=1e-12)
     const = load_params(PAPER_ROBOT, pump_table=path, pump_options={"extrapolate": "constant"}).pump.curve
     lin = load_params(PAPER_ROBOT, pump_table=path, pump_options={"extrapolate": "linear"}).pump.curve
     f = 1 / 3.0 * 7

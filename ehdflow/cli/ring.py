@@ -70,11 +70,11 @@ def _check_table(ns, params, voltages) -> None:
         return
     for v in voltages:
         check(v)
-    lo, hi = curve.voltage_range
-    out = [v for v in voltages if v and not (lo * (1 - 1e-9) <= abs(v) <= hi * (1 + 1e-9))]
+    hi = curve.voltage_range[1]
+    out = [v for v in voltages if abs(v) > hi * (1 + 1e-9)]
     if out:
-        print(f"WARNING: {', '.join(f'{v / KV:g}' for v in out)} kV outside the pump curve {curve.source} "
-              f"({lo / KV:g}-{hi / KV:g} kV): extrapolated ({curve.extrapolation})", file=sys.stderr)
+        print(f"WARNING: {', '.join(f'{v / KV:g}' for v in out)} kV beyond the pump curve {curve.source} "
+              f"(0-{hi / KV:g} kV): extrapolated ({curve.extrapolation})", file=sys.stderr)
 
 
 def _report(summary, ns=None) -> int:

@@ -230,7 +230,10 @@ def reproduce(out_dir, quick: bool = False, workers=None, log=print, progress: b
     curves = _pump_curves(out, quick, workers, log, progress)
     cal, fp, fq, table = _calibrate(out, curves["gap1.2"], log)
     study, model = _breakdown(out, curves, quick, log, step("  breakdown peak fields"))
-    ring = _ring(out, table, quick, log, step)
+    from rom.pump import recalibrated  # the ring reads pairs, range and Δp–Q from the calibrated pump curve
+
+    ring = _ring(out, recalibrated(curves["gap1.2"], cal.Cp.value, cal.Cq.value, out / "ring_pump"), quick, log,
+                 step)
     rows = _table(cal, fp, fq, study, model, ring)
     figures = [("Pump curves of the gap family", "pump_curves/pump_curves_combined.png"),
                ("Pump curve of the paper's pump (1.2 mm)", "pump_curves/gap1.2/pump_curve.png"),
