@@ -43,6 +43,9 @@ BRANCHES = ("free", "loaded", "blocked")   # n = 3 (the states before the charac
 RAMP_START_V = 250.0   # a cold start below this voltage is direct; above, a ramp from it
 RAMP_FACTOR = 1.6
 MATCHED = "loaded"    # the branch at Q = Q0/2
+Q_CONTINUATION = False  # True: prescribed-flow states start from their neighbour in Q at every voltage, not only the
+#                        first (measured on the coarse 1.2 mm pair at 1-3 kV: no fewer Newton steps overall)
+Q_START_DTAU = 1.0    # first pseudo-time step (in transit times) of a state started from its neighbour in Q
 
 
 def flow_fractions(points: int) -> dict:
@@ -169,20 +172,21 @@ class CoupledPair:
         return "flow", self.fractions[branch] * self._q0
 
     # ---- one branch at one voltage -----------------------------------------
-    def _newton(self, branch, voltage, x0, info, start="pseudo"):
+    def _newton(self, branch, voltage, x0, info, start="pseudo", dtau0=None):
         sysm = self._configure(voltage)
         sysm.set_closure(*self._target(branch, voltage))
+        if dtau0 is None:
+            dtau0 = 1.0 if self._mem(branch) else 0.01
         return newton_steady(sysm, voltage, x0, tol=self.tol, max_iter=self.max_iter, solver=self.solver,
-                             what=f"coupled Newton ({branch} state)", info=info, start=start,
-                             dtau0=1.0 if self._mem(branch) else 0.01)
+                             what=f"coupled Newton ({branch} state)", info=info, start=start, dtau0=dtau0)
 
     def steady(self, branch, voltage):
         """Steady state of ``branch`` at ``voltage`` [V] by continuation; returns (x, info)."""
         info = CoupledInfo()
-        start = self._q_neighbour(branch, voltage) if not self._mem(branch) else None
+        start = self._q_neighbour(branch, voltage) if (Q_CONTINUATION or not self._mem(branch)) else None
         if start is not None:
             try:                                   # between free and blocked: continuation in Q
-                x, info = self._newton(branch, voltage, start, info)
+                x, info = self._newton(branch, voltage, start, info, dtau0=Q_START_DTAU)
                 self._remember(branch, voltage, x)
                 return x, info
             except ConvergenceError:
@@ -208,6 +212,8 @@ class CoupledPair:
             mem = self._mem(other)
             if mem and mem[-1][0] == voltage:
                 return mem[-1][1]
+        if self._mem(branch):
+            return None      # no neighbour at this voltage: the branch's own voltage continuation
         mem = self._mem("free")
         return mem[-1][1] if mem else None
 

@@ -43,6 +43,13 @@ def validity_warnings(rows) -> list[dict]:
                     "voltages_kV": [r.get("voltage_kV") for r in bad],
                     "message": f"hydraulic efficiency above 1{at(bad)}: outside the model's validity; "
                                "set flow.coupling = 'two_way' (or limit the flow with a load)"})
+    bad = [r for r in rows if isinstance(r.get("operating_efficiency"), (int, float))
+           and r["operating_efficiency"] > EFFICIENCY_LIMIT]
+    if bad:
+        out.append({"kind": "operating_efficiency_above_1", "key": "flow.coupling",
+                    "voltages_kV": [r.get("voltage_kV") for r in bad],
+                    "message": f"efficiency at the operating point on the load above 1{at(bad)}: outside the "
+                               "model's validity; set flow.coupling = 'two_way'"})
     own = {}  # the pump point's own warnings (a "; "-joined text per row), grouped by message
     for r in rows:
         text = r.get("validity_warnings")
@@ -145,6 +152,10 @@ def plot_curve(path, case, rows, title=None) -> None:
 
 def plot_characteristic(path, case, rows) -> None:
     """Δp(Q) of the pump (ideal staging, unfactored), one line per voltage; the load and its operating points."""
+    import textwrap
+
+    from scipy.interpolate import PchipInterpolator
+
     from ehdflow.pump.operating import characteristic_rows, load_curve_mL_min
 
     table = characteristic_rows(case, rows)
@@ -156,8 +167,12 @@ def plot_characteristic(path, case, rows) -> None:
         if not pts:
             continue
         q = [t["flow_rate_pump_mL_min"] for t in pts]
+        dp = [t["pressure_rise_pump_Pa"] for t in pts]
         q_max = max(q_max, max(q))
-        line, = ax.plot(q, [t["pressure_rise_pump_Pa"] for t in pts], "o-", ms=3, label=f"{r['voltage_kV']:g} kV")
+        line, = ax.plot(q, dp, "o", ms=4, label=f"{r['voltage_kV']:g} kV")
+        if len(set(q)) == len(q) and len(q) > 1:   # the monotone interpolant the operating point is found on
+            qs = np.linspace(min(q), max(q), 200)
+            ax.plot(qs, PchipInterpolator(q, dp)(qs), "-", color=line.get_color())
         avg = [t for t in pts if t["flow_state"] == "time_averaged"]
         if avg:
             ax.plot([t["flow_rate_pump_mL_min"] for t in avg], [t["pressure_rise_pump_Pa"] for t in avg], "s",
@@ -166,8 +181,8 @@ def plot_characteristic(path, case, rows) -> None:
             ax.plot(r["operating_flow_rate_mL_min"], r["operating_pressure_Pa"], "k*", ms=8)
     lc = load_curve_mL_min(case, q_max) if q_max > 0 else None
     if lc is not None:
-        ax.plot(lc[0], lc[1], "k--", label="load" + (f": {case.load.description[:40]}" if case.load.description
-                                                    else ""))
+        text = textwrap.fill(f"load: {case.load.description}", 40) if case.load.description else "load"
+        ax.plot(lc[0], lc[1], "k--", label=text)
         ax.plot([], [], "k*", label="operating point")
     if any(t["flow_state"] == "time_averaged" for t in table):
         ax.plot([], [], "ks", mfc="none", label="time-averaged state")
