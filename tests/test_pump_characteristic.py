@@ -54,12 +54,19 @@ def test_one_way_stokes_characteristic_is_the_line():
         assert pair_characteristic(c, r).linear_deviation() < 1e-8
 
 
-def test_pump_curve_writes_the_characteristic_table_and_plot(tmp_path):
-    out = tmp_path / "pc"
+@pytest.fixture(scope="module")
+def loop_curve(tmp_path_factory):
+    """``ehdflow pump-curve`` of the one-way Stokes pump on a loop (1 and 2 kV): its output directory."""
+    out = tmp_path_factory.mktemp("loop") / "pc"
     args = ["pump-curve", CASE, "--out", str(out), "--workers", "0", "--quiet", "--set", "pump.voltage_max_kV=2"]
     for s in [*ONE_WAY_STOKES, *COARSE, *LOOP]:
         args += ["--set", s]
     assert main(args) == 0
+    return out
+
+
+def test_pump_curve_writes_the_characteristic_table_and_plot(loop_curve):
+    out = loop_curve
     rows = list(csv.DictReader(open(out / "pump_characteristic.csv")))
     assert len(rows) == 2 * 5
     for col in ("voltage_kV", "flow_rate_per_pair_mL_min", "pressure_rise_per_pair_Pa", "flow_rate_pump_mL_min",
@@ -79,10 +86,29 @@ def test_pump_curve_writes_the_characteristic_table_and_plot(tmp_path):
     curve_rows = list(csv.DictReader(open(out / "pump_curve.csv")))
     assert "characteristic" not in curve_rows[0]
     for r in curve_rows:  # on the line, the closed form of a linear pump on this load (minor losses included)
-        q, dp = float(r["operating_flow_rate_mL_min"]), float(r["operating_pressure_Pa"])
+        q, dp = float(r["operating_flow_rate_unfactored_mL_min"]), float(r["operating_pressure_unfactored_Pa"])
         assert 0 < q < float(r["flow_rate_unfactored_mL_min"]) and 0 < dp < float(r["pressure_unfactored_Pa"])
         line = float(r["pressure_unfactored_Pa"]) * (1 - q / float(r["flow_rate_unfactored_mL_min"]))
         assert dp == pytest.approx(line, rel=1e-7)
+
+
+def test_calibration_fits_the_operating_point_not_the_free_flow(loop_curve, tmp_path):
+    """Measured flows 1/7 of the model's operating flows and pressures 1/3 of its blocked pressures: C_q = 7 and
+    C_p = 3 (to the CSV's 10 digits); against the free flow C_q would absorb Q₀/Q_op as well."""
+    from ehdflow.jobs.calibrate import calibrate_curve
+
+    rows = list(csv.DictReader(open(loop_curve / "pump_curve.csv")))
+    measured = tmp_path / "measured.csv"
+    measured.write_text("voltage_kV,pressure_Pa,flow_rate_mL_min\n" + "".join(
+        f"{r['voltage_kV']},{float(r['pressure_unfactored_Pa']) / 3!r},"
+        f"{float(r['operating_flow_rate_unfactored_mL_min']) / 7!r}\n" for r in rows))
+    cal = calibrate_curve(loop_curve / "pump_curve.csv", measured, tmp_path / "cal")
+    assert cal.Cp.value == pytest.approx(3.0, rel=1e-9) and cal.Cq.value == pytest.approx(7.0, rel=1e-9)
+    out = json.loads((tmp_path / "cal" / "calibration.json").read_text())
+    assert out["fitted_against"] == "operating (pressure blocked)" and out["load"]["resistance_Pa_s_m3"] > 0
+    free = calibrate_curve(loop_curve / "pump_curve.csv", measured, tmp_path / "cal_free", against="free")
+    ratio = [float(r["flow_rate_unfactored_mL_min"]) / float(r["operating_flow_rate_unfactored_mL_min"]) for r in rows]
+    assert min(ratio) > 1.2 and free.Cq.value > 7.0 * min(ratio) * (1 - 1e-9)
 
 
 @pytest.fixture(scope="module")

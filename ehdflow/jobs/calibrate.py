@@ -1,5 +1,16 @@
 """The calibration job: C_p and C_q of an ehdflow ``pump_curve.csv`` against a measured curve.
 
+Where the pump curve was computed on a stated load (``[load]``: its CSV has
+the ``operating_*`` columns), the measured flow rate is compared with the
+model's **operating point on that load**, not with its free flow Q₀: a test
+rig measures the flow through its loop, and Q₀/Q_op can be large
+(docs/pump_characteristic.md). The measured pressure is compared with the
+blocked pressure rise (a dead-headed manometer) by default, or with the
+pressure at the operating point (``pressure_at = "operating"``, a pressure
+tap across the running pump; on one load it is tied to the flow by the load
+curve, so it carries no independent information). ``against = "free"``
+keeps the comparison with Δp₀ and Q₀.
+
 Writes ``calibration.json`` (the factors with their intervals, the calibrated
 curve's fitted aV² + bV, and the metadata of every ehdflow JSON),
 ``calibrated_pump_curve.csv`` (``voltage_kV,pressure_Pa,flow_rate_mL_min``,
@@ -38,8 +49,10 @@ def plot_calibration(path, V, P, Q, cal, measured, measured_label: str) -> Path:
     return save_figure(fig, path)
 
 
-def calibrated_outputs(out, V, P_raw, Q_raw, cal, measured, measured_label: str) -> tuple:
-    """Write ``calibrated_pump_curve.csv`` and ``calibration.png`` in ``out``; returns (fit_P, fit_Q, csv path)."""
+def calibrated_outputs(out, V, P_raw, Q_raw, cal, measured, measured_label: str, fitted=None) -> tuple:
+    """Write ``calibrated_pump_curve.csv`` (``P_raw``, ``Q_raw`` with the factors) and ``calibration.png`` (the
+    ``fitted`` = (P, Q) columns the factors were fitted on, default ``P_raw``, ``Q_raw``, beside the measured
+    points) in ``out``; returns (fit_P, fit_Q, csv path)."""
     from ehdflow.pump.fit import fit_quadratic
     from ehdflow.pump.table import pump_table_csv_text
 
@@ -47,7 +60,9 @@ def calibrated_outputs(out, V, P_raw, Q_raw, cal, measured, measured_label: str)
     P = apply_factors(P_raw, cal.Cp.value, cal.factor_mode)
     Q = apply_factors(Q_raw, cal.Cq.value, cal.factor_mode)
     table = write_text_atomic(out / "calibrated_pump_curve.csv", pump_table_csv_text(V, P, Q))
-    plot_calibration(out / "calibration.png", V, P, Q, cal, measured, measured_label)
+    Pf, Qf = (P, Q) if fitted is None else (apply_factors(fitted[0], cal.Cp.value, cal.factor_mode),
+                                            apply_factors(fitted[1], cal.Cq.value, cal.factor_mode))
+    plot_calibration(out / "calibration.png", V, Pf, Qf, cal, measured, measured_label)
     return fit_quadratic(V, P), fit_quadratic(V, Q), table
 
 
@@ -58,25 +73,64 @@ def _file_hash(path) -> str:
         return ""
 
 
-def calibrate_curve(simulated, measured, out, mode: str = "divide"):
+def fitted_columns(sim: dict, against: str = "auto", pressure_at: str = "blocked", source: str = "simulated"):
+    """(what, simulated pressure [Pa], simulated flow rate [mL/min]) the measurement is compared with.
+
+    ``against``: ``auto`` (the operating point where the CSV has one, else free), ``operating`` or ``free``;
+    ``pressure_at``: ``blocked`` or ``operating`` (with ``against`` operating)."""
+    from ehdflow.errors import CaseError
+    from ehdflow.pump.table import OPERATING_COLUMNS
+
+    if against not in ("auto", "operating", "free"):
+        raise CaseError("against", against, "'auto', 'operating' or 'free'")
+    if pressure_at not in ("blocked", "operating"):
+        raise CaseError("pressure_at", pressure_at, "'blocked' or 'operating'")
+    has_op = all(c in sim for c in OPERATING_COLUMNS)
+    if against == "auto":
+        against = "operating" if has_op else "free"
+    if against == "free":
+        return "free", sim["pressure_unfactored_Pa"], sim["flow_rate_unfactored_mL_min"]
+    if not has_op:
+        raise CaseError("against", "operating", f"a {source} pump_curve.csv computed with a [load] section",
+                        "it has no operating_* columns")
+    p = sim["pressure_unfactored_Pa"] if pressure_at == "blocked" else sim["operating_pressure_unfactored_Pa"]
+    return f"operating (pressure {pressure_at})", p, sim["operating_flow_rate_unfactored_mL_min"]
+
+
+def _load_of(simulated):
+    """The load of the pump_curve.json beside ``simulated`` (None when absent)."""
+    import json
+
+    path = Path(simulated).with_name("pump_curve.json")
+    try:
+        return (json.loads(path.read_text()).get("characteristic") or {}).get("load")
+    except (OSError, ValueError):
+        return None
+
+
+def calibrate_curve(simulated, measured, out, mode: str = "divide", against: str = "auto",
+                    pressure_at: str = "blocked"):
     """Fit the factors (``mode`` divide or multiply); write calibration.json, the calibrated CSV and plot.
 
-    Returns the ``CalibrationResult``.
+    ``against``/``pressure_at``: what the measurement is compared with (module docstring; ``fitted_columns``).
+    The calibrated CSV is the pump's blocked pressure and free flow with the fitted factors applied (what
+    ``[pump] table`` reads); the plot shows the fitted quantities. Returns the ``CalibrationResult``.
     """
     from ehdflow.pump.calibrate import calibrate_factors
     from ehdflow.pump.table import read_measured_curve, read_simulated_curve
 
     sim = read_simulated_curve(simulated, "simulated")
     Vm, Pm, Qm = read_measured_curve(measured, "--measured")
-    cal = calibrate_factors(sim["voltage_kV"], sim["pressure_unfactored_Pa"], sim["flow_rate_unfactored_mL_min"],
-                            Vm, Pm, Qm, mode)
+    what, P_fit, Q_fit = fitted_columns(sim, against, pressure_at)
+    cal = calibrate_factors(sim["voltage_kV"], P_fit, Q_fit, Vm, Pm, Qm, mode)
     fp, fq, _ = calibrated_outputs(out, sim["voltage_kV"], sim["pressure_unfactored_Pa"],
                                    sim["flow_rate_unfactored_mL_min"], cal, (Vm, Pm, Qm),
-                                   f"measured ({Path(measured).name})")
-    config = {"simulated": str(simulated), "measured": str(measured), "mode": mode,
+                                   f"measured ({Path(measured).name})", fitted=(P_fit, Q_fit))
+    config = {"simulated": str(simulated), "measured": str(measured), "mode": mode, "against": what,
               "simulated_sha256": _file_hash(simulated), "measured_sha256": _file_hash(measured)}
     write_json_atomic(Path(out) / "calibration.json", with_metadata(
-        {"simulated": str(simulated), "measured": str(measured), **cal.as_dict(),
+        {"simulated": str(simulated), "measured": str(measured), **cal.as_dict(), "fitted_against": what,
+         "load": _load_of(simulated) if what.startswith("operating") else None,
          "fits_after_calibration": {"pressure_Pa": fp.as_dict(), "flow_rate_mL_min": fq.as_dict(),
                                     "voltage_unit": "kV"},
          "files": ["calibrated_pump_curve.csv", "calibration.png"]}, config, tool="ehdflow calibrate"))

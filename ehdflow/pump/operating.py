@@ -68,7 +68,11 @@ def characteristic_rows(case, rows) -> list[dict]:
 
 
 def operating_columns(case, rec) -> dict:
-    """The operating point of one record on the case's load, as ``pump_curve.csv`` columns ({} without a load)."""
+    """The operating point of one record on the case's load, as ``pump_curve.csv`` columns ({} without a load).
+
+    ``operating_*_unfactored_*``, the powers and the efficiency: the model's pump (ideal staging, no factors) on
+    the load; ``operating_flow_rate_mL_min`` and ``operating_pressure_Pa``: the pump of ``pump_curve.csv`` (its
+    characteristic with the factors applied) on the same load."""
     load = load_from_case(case)
     if load is None:
         return {}
@@ -78,14 +82,14 @@ def operating_columns(case, rec) -> dict:
     op = operating_point(model, load)
     fac = operating_point(pump_characteristic(case, rec, factored=True), load)
     return {
-        "operating_flow_rate_mL_min": op.flow_rate / ML_PER_MIN,
-        "operating_pressure_Pa": op.pressure_rise,
+        "operating_flow_rate_unfactored_mL_min": op.flow_rate / ML_PER_MIN,
+        "operating_pressure_unfactored_Pa": op.pressure_rise,
         "operating_hydraulic_power_W": op.hydraulic_power,
         "operating_electrical_power_W": op.electrical_power,
         "operating_efficiency": op.efficiency,
         "operating_flow_fraction": op.flow_rate / model.free_flow_rate if model.free_flow_rate else float("nan"),
-        "operating_flow_rate_factored_mL_min": fac.flow_rate / ML_PER_MIN,
-        "operating_pressure_factored_Pa": fac.pressure_rise,
+        "operating_flow_rate_mL_min": fac.flow_rate / ML_PER_MIN,
+        "operating_pressure_Pa": fac.pressure_rise,
         "operating_point_note": "; ".join(op.notes),
     }
 

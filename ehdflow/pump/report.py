@@ -177,8 +177,8 @@ def plot_characteristic(path, case, rows) -> None:
         if avg:
             ax.plot([t["flow_rate_pump_mL_min"] for t in avg], [t["pressure_rise_pump_Pa"] for t in avg], "s",
                     mfc="none", color=line.get_color())
-        if r.get("operating_flow_rate_mL_min") is not None:
-            ax.plot(r["operating_flow_rate_mL_min"], r["operating_pressure_Pa"], "k*", ms=8)
+        if r.get("operating_flow_rate_unfactored_mL_min") is not None:
+            ax.plot(r["operating_flow_rate_unfactored_mL_min"], r["operating_pressure_unfactored_Pa"], "k*", ms=8)
     lc = load_curve_mL_min(case, q_max) if q_max > 0 else None
     if lc is not None:
         text = textwrap.fill(f"load: {case.load.description}", 40) if case.load.description else "load"

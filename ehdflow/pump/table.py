@@ -210,10 +210,15 @@ def read_measured_curve(path, key: str = "--measured"):
     return t["voltage_kV"], t["pressure_Pa"], t["flow_rate_mL_min"]
 
 
+#: the operating-point columns of a ``pump_curve.csv`` computed on a ``[load]`` (``ehdflow.pump.operating``)
+OPERATING_COLUMNS = ("operating_flow_rate_unfactored_mL_min", "operating_pressure_unfactored_Pa")
+
+
 def read_simulated_curve(path, key: str = "simulated") -> dict:
-    """The columns of an ehdflow ``pump_curve.csv`` that calibration and reports use."""
+    """The columns of an ehdflow ``pump_curve.csv`` that calibration and reports use (the operating-point
+    columns where the curve was computed on a load)."""
     return read_table(path, key, ("voltage_kV", "pressure_Pa", "flow_rate_mL_min", "pressure_unfactored_Pa",
-                                  "flow_rate_unfactored_mL_min"))
+                                  "flow_rate_unfactored_mL_min"), optional=OPERATING_COLUMNS)
 
 
 def load_pump_table(path, pairs: int = 10, key: str = "pump.table") -> PumpCurve:
