@@ -299,7 +299,7 @@ def evaluate(raw: dict, base_dir: str, claims: ClaimsSection, duration: float, r
     import warnings
 
     from rom.drive import DriveLimitWarning
-    from rom.dynamics import RingModel, simulate
+    from rom.dynamics import PumpFlowWarning, RingModel, simulate
     from rom.metrics import classify
     from rom.params import params_from_dict
 
@@ -315,6 +315,7 @@ def evaluate(raw: dict, base_dir: str, claims: ClaimsSection, duration: float, r
             try:
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore", DriveLimitWarning)
+                    warnings.simplefilter("ignore", PumpFlowWarning)   # the kinematic flow screen reports it
                     res = simulate(m, v, claims.frequency_Hz, d, duration, rtol=rtol,
                                    atol=params.simulation.atol, output_rate=output_rate, method=method,
                                    drive=params.with_drive(voltage=v, frequency=claims.frequency_Hz, duty=d).drive)

@@ -11,6 +11,7 @@ target speed.
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import replace
 from pathlib import Path
 
@@ -20,7 +21,7 @@ from ehdflow.config.units import KV, ML, ML_PER_MIN, MM
 from ehdflow.io.atomic import write_json_atomic
 from ehdflow.io.figures import new_figure, outside_legend, save_figure, series_label
 from ehdflow.io.tables import write_csv
-from rom.dynamics import RingModel, simulate
+from rom.dynamics import PumpFlowWarning, RingModel, simulate
 from rom.metrics import REGIMES, thresholds_summary
 from rom.metrics import classify as classify_motion
 from rom.published import angular_velocity_eq17
@@ -62,11 +63,25 @@ def pump_flow_summary(params, res, voltage) -> dict:
 
 
 def _run(params, voltage, frequency, duty, duration, model=None):
+    """One simulation; its PumpFlowWarning is held back (``warn_flow`` gives one per study)."""
     model = RingModel.from_params(params) if model is None else model
     s = params.simulation
-    return simulate(model, voltage, frequency, duty, duration, rtol=s.rtol, atol=s.atol,
-                    output_rate=s.output_rate, drive=params.with_drive(
-                        voltage=voltage, frequency=frequency, duty=duty).drive)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PumpFlowWarning)
+        return simulate(model, voltage, frequency, duty, duration, rtol=s.rtol, atol=s.atol,
+                        output_rate=s.output_rate, drive=params.with_drive(
+                            voltage=voltage, frequency=frequency, duty=duty).drive)
+
+
+def warn_flow(study: str, runs) -> None:
+    """One PumpFlowWarning for a study whose runs ``[(voltage [V], flow ratio or None), ...]`` exceed the pump's
+    free flow (``SimulationResult.flow_ratio``)."""
+    bad = [(q, v) for v, q in runs if q is not None and q > 1 + 1e-6]
+    if bad:
+        ratio, v = max(bad)
+        warnings.warn(f"ring {study}: the slug's relative flow exceeds the pump's free flow Q0 in {len(bad)} of "
+                      f"{len(runs)} runs, up to {ratio:.3g} x Q0 (at {v / KV:g} kV); the pump cannot pass it "
+                      "(see relative_flow_over_pump_free_flow in the summary)", PumpFlowWarning, stacklevel=3)
 
 
 def classify(result, params):
@@ -92,8 +107,10 @@ def duty_sweep(params, out_dir, voltage=4.5e3, frequency=5.0, duties=None, durat
     model = RingModel.from_params(params)
     speeds, regimes, sways, eq17, motions = [], [], [], [], []
     r, g = params.ring, params.simulation.gravity
+    flows = []
     for d in duties:
         res = _run(params, voltage, frequency, float(d), duration, model)
+        flows.append((voltage, res.flow_ratio))
         mo = classify(res, params)
         motions.append(mo)
         speeds.append(mo.net_speed), regimes.append(mo.regime), sways.append(mo.sway)
@@ -125,6 +142,7 @@ def duty_sweep(params, out_dir, voltage=4.5e3, frequency=5.0, duties=None, durat
                "time_to_90pct_s": motions[k].time_to_90pct, "time_to_target_s": motions[k].time_to_target,
                "classifier": thresholds_summary(params.classifier),
                "points": [{"duty": float(d), **m.summary()} for d, m in zip(duties, motions)]}
+    warn_flow("duty-sweep", flows)
     write_meta(out / "duty_sweep.json", params, "duty-sweep",
                {"voltage_V": voltage, "frequency_Hz": frequency, "duration_s": duration},
                summary)
@@ -135,6 +153,7 @@ def time_response(params, out_dir, voltage=4.5e3, frequency=5.0, duty=0.7, durat
                   name="time_response"):
     """Angular velocity vs time (Fig. 9c) or the sway at 50 % duty (Fig. 9b)."""
     res = _run(params, voltage, frequency, duty, duration)
+    warn_flow(name, [(voltage, res.flow_ratio)])
     mo = classify(res, params)
     reg = mo.regime
     t = res.t[:-1]
@@ -179,9 +198,12 @@ def regime_map(params, out_dir, voltages=None, duties=None, frequency=5.0, durat
             "sway_peak_to_peak_rad": [], "time_to_90pct_s": [], "time_to_target_s": []}
     code = {name: i for i, name in enumerate(REGIMES)}
     grid = np.zeros((len(voltages), len(duties)))
+    flows = []
     for i, v in enumerate(voltages):
         for j, d in enumerate(duties):
-            mo = classify(_run(params, float(v), frequency, float(d), duration, model), params)
+            res = _run(params, float(v), frequency, float(d), duration, model)
+            flows.append((float(v), res.flow_ratio))
+            mo = classify(res, params)
             for k, x in zip(rows, (v / KV, d, mo.regime, mo.net_speed, mo.sway, _num(mo.time_to_90pct),
                                    _num(mo.time_to_target))):
                 rows[k].append(x)
@@ -205,6 +227,7 @@ def regime_map(params, out_dir, voltages=None, duties=None, frequency=5.0, durat
     save_figure(fig, out / "regime_map.png", bbox_inches="tight")
     summary = {k: int(np.sum(grid == c)) for k, c in code.items()}
     summary["classifier"] = thresholds_summary(params.classifier)
+    warn_flow("regime-map", flows)
     write_meta(out / "regime_map.json", params, "regime-map",
                {"frequency_Hz": frequency, "duration_s": duration}, summary)
     return summary
