@@ -1,27 +1,28 @@
-"""Convection schemes of the momentum equation (``flow.convection_scheme``): central, upwind, hybrid.
+"""Convection schemes of the momentum equation (``flow.convection_scheme``): central, upwind, hybrid, van_albada.
 
 - the Newton Jacobian of each scheme matches central finite differences of its residual;
 - the corrected flux is the upwind flux exactly (upwind) and the hybrid flux is
   central below cell Reynolds number 2 and upwind above;
 - boundedness: the 1-D advection-diffusion step at cell Péclet number 50 has no
-  over- or undershoot with upwind and hybrid and oscillates with central, and
-  the MAC operator of the advected velocity (v convected by a uniform u) is an
-  M-matrix (positive coefficients, the discrete maximum principle) with upwind
-  and hybrid, not with central;
+  over- or undershoot with upwind, hybrid and van Albada and oscillates with
+  central, and the MAC operator of the advected velocity (v convected by a
+  uniform u) is an M-matrix (positive coefficients, the discrete maximum
+  principle) with the bounded schemes, not with central;
 - orders, measured: Poiseuille flow is unchanged (convection vanishes), the
   manufactured solution and the Taylor-Green vortex converge at first order with
   upwind and at second order with hybrid (which is the central scheme once the
-  cell Reynolds number is below 2 everywhere).
+  cell Reynolds number is below 2 everywhere) and with van Albada.
 """
 
 import numpy as np
 import pytest
 import sympy as sym
+from scipy.optimize import root
 
 from ehdflow.config.flow import FlowSection
 from ehdflow.errors import CaseError
 from ehdflow.flow import solve_steady_flow, solve_transient_flow
-from ehdflow.flow.convection import SCHEMES, upwind_coefficient
+from ehdflow.flow.convection import SCHEMES, flux_correction, upwind_coefficient
 from ehdflow.flow.discretisation import MACSystem
 from ehdflow.numerics.grid import StructuredGrid
 
@@ -95,44 +96,47 @@ def test_flux_correction_is_the_upwind_flux():
 def advection_diffusion_step(scheme, n=20, peclet=50.0):
     """Steady U φ' = ν φ'' on [0, 1], φ(0) = 0, φ(1) = 1, n cells, cell Péclet U h / ν = ``peclet``.
 
-    Nodes at the cell edges, the face flux between nodes i and i+1 is the
-    momentum scheme's: U φ_c − (c(U) + ν/h)(φ_{i+1} − φ_i).
+    Nodes at the cell edges; the flux between nodes i and i+1 is the momentum
+    scheme's, U φ_c − K − (ν/h)(φ_{i+1} − φ_i) with K from
+    ``flow.convection.flux_correction`` (upstream jumps 0 beyond the ends).
+    Solved by scipy's hybrid Powell method; returns (φ, max residual).
     """
     h, U = 1.0 / n, 1.0
     nu = U * h / peclet
-    c, _ = upwind_coefficient(np.array([U]), 0.5, 0.5, nu / h, scheme)
-    a_lo = U / 2 + c[0] + nu / h       # flux F_{i+1/2} = a_lo φ_i − a_hi φ_{i+1}
-    a_hi = -U / 2 + c[0] + nu / h
-    m = n - 1
-    A = np.zeros((m, m))
-    b = np.zeros(m)
-    for i in range(m):                 # F_{i+1/2} − F_{i−1/2} = 0 at node i+1
-        A[i, i] = a_lo + a_hi
-        if i > 0:
-            A[i, i - 1] = -a_lo
-        if i < m - 1:
-            A[i, i + 1] = -a_hi
-    b[-1] = a_hi * 1.0
-    return np.r_[0.0, np.linalg.solve(A, b), 1.0]
+
+    def residual(inner):
+        phi = np.r_[0.0, inner, 1.0]
+        d = np.diff(phi)
+        K = flux_correction(np.full(n, U), d, np.r_[0.0, d[:-1]], np.r_[d[1:], 0.0], 0.5, 0.5, nu / h, scheme)[0]
+        F = U * 0.5 * (phi[:-1] + phi[1:]) - K - nu / h * d
+        return F[1:] - F[:-1]
+
+    sol = root(residual, np.linspace(0.0, 1.0, n + 1)[1:-1], method="hybr", tol=1e-14)
+    return np.r_[0.0, sol.x, 1.0], float(np.max(np.abs(residual(sol.x))))
 
 
 def test_step_at_cell_peclet_50_bounded_or_wiggling():
-    central = advection_diffusion_step("central")
+    central, r = advection_diffusion_step("central")
+    assert r < 1e-12
     assert central.min() < -0.5                                  # undershoot below the inflow value 0
     signs = np.sign(np.diff(central))
     assert np.count_nonzero(signs[1:] != signs[:-1]) >= 10        # odd-even oscillations, not a layer
-    x = np.linspace(0.0, 1.0, 21)
-    for scheme in ("upwind", "hybrid"):
-        phi = advection_diffusion_step(scheme)
+    for scheme in ("upwind", "hybrid", "van_albada"):
+        phi, r = advection_diffusion_step(scheme)
+        assert r < 1e-12, scheme
         assert phi.min() >= -1e-14 and phi.max() <= 1.0 + 1e-14, scheme    # bounded to round-off
         assert np.all(np.diff(phi) >= -1e-14), scheme
-        # the discrete solution of first-order upwind: φ_i = ((1 + Pe)^i − 1) / ((1 + Pe)^n − 1) (hybrid: ν dropped)
-        r = 1.0 + 50.0 if scheme == "upwind" else np.inf
-        exact = np.zeros(21) if np.isinf(r) else (r ** np.arange(21) - 1) / (r ** 20 - 1)
-        exact[-1] = 1.0
-        assert np.allclose(phi, exact, rtol=0, atol=1e-12), scheme
-    # the exact solution is within 1e-20 of 0 up to the last cell: the bounded schemes are right there too
-    assert np.exp(50.0 * (x[-2] - 1.0) * 20) < 1e-20
+    # the discrete solution of first-order upwind: φ_i = ((1 + Pe)^i − 1) / ((1 + Pe)^n − 1)
+    phi, _ = advection_diffusion_step("upwind")
+    q = 1.0 + 50.0
+    assert np.allclose(phi, (q ** np.arange(21) - 1) / (q ** 20 - 1), rtol=0, atol=1e-12)
+    # hybrid drops ν at Pe > 2: pure upwind without diffusion, φ = 0 up to the last node
+    phi, _ = advection_diffusion_step("hybrid")
+    assert np.max(np.abs(phi[:-1])) < 1e-12
+    # the exact solution (e^{Pe_L x} − 1)/(e^{Pe_L} − 1), Pe_L = 1000, is below 1e-20 except in the last cell;
+    # the limited scheme is bounded and steeper than upwind there
+    phi, _ = advection_diffusion_step("van_albada")
+    assert phi[-2] < (q ** 19 - 1) / (q ** 20 - 1)
 
 
 @pytest.mark.parametrize("scheme", SCHEMES)
@@ -227,6 +231,16 @@ def test_manufactured_hybrid_second_order():
     assert 1.85 <= orders[-1] <= 2.3
 
 
+def test_manufactured_van_albada_second_order():
+    """ρ = 1, μ = 0.05 (cell Re up to 3.9): the limited scheme converges at second order (measured 2.40, 2.57)."""
+    e = _mms_errors(1.0, 0.05, "van_albada", (16, 32, 64))
+    c = _mms_errors(1.0, 0.05, "central", (64,))
+    orders = np.log2(e[:-1] / e[1:])
+    print("MMS van Albada errors", e, "orders", orders, "central 64²", c)
+    assert orders[-1] >= 1.8
+    assert e[-1] <= 5.0 * c[0]
+
+
 def _taylor_green_errors(scheme, ns=(16, 32, 64), nu=0.1):
     out = []
     for n in ns:
@@ -242,9 +256,11 @@ def _taylor_green_errors(scheme, ns=(16, 32, 64), nu=0.1):
     return np.array(out)
 
 
-@pytest.mark.parametrize("scheme, lo, hi", [("upwind", 0.85, 1.15), ("hybrid", 1.85, 2.3)])
+@pytest.mark.parametrize("scheme, lo, hi", [("upwind", 0.85, 1.15), ("hybrid", 1.85, 2.3),
+                                          pytest.param("van_albada", 1.8, 3.0, marks=pytest.mark.slow)])
 def test_taylor_green_order(scheme, lo, hi):
-    """ν = 0.1, grids 16-64, dt ∝ h (cell Re 3.9 → 1): upwind first order, hybrid second (central from 32²)."""
+    """ν = 0.1, grids 16-64, dt ∝ h (cell Re 3.9 → 1): upwind first order, hybrid second (central from 32²),
+    van Albada second (measured 2.60, 2.84: its limiter error falls faster than h² on these grids; slow, 30 s)."""
     e = _taylor_green_errors(scheme)
     orders = np.log2(e[:-1] / e[1:])
     print(f"Taylor-Green {scheme} errors", e, "orders", orders)

@@ -23,9 +23,10 @@ class FlowSection:
                                       lo=0.0, hi=1.0, lo_open=True)
     max_coupling: int = meta(20, "", "picard: Picard iterations", lo=1, hi=1000)
     load_points: int = meta(3, "", "loads sampled on the Δp(Q) line (≥ 2: free and blocked)", lo=2, hi=50)
-    convection_scheme: str = meta("central", choices=("central", "upwind", "hybrid"),
+    convection_scheme: str = meta("central", choices=("central", "upwind", "hybrid", "van_albada"),
                                   doc="momentum convection: central (second order, unbounded at cell Reynolds "
-                                      "number > 2), upwind (first order, bounded) or hybrid (central below cell "
-                                      "Re 2, upwind above); docs/flow.md")
+                                      "number > 2), upwind (first order, bounded), hybrid (central below cell "
+                                      "Re 2, upwind above) or van_albada (TVD, second order where smooth, "
+                                      "bounded); docs/flow.md")
     tol: float = meta(1e-10, "", "Navier–Stokes residual tolerance (relative to the forcing)", lo=1e-14,
                       hi=1e-3)

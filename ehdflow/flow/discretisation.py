@@ -26,8 +26,20 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from ehdflow.flow.convection import check_scheme, upwind_coefficient
+from ehdflow.flow.convection import WIDE, check_scheme, flux_correction
 from ehdflow.flow.staggered import Axis, wall_flux_operator
+
+
+def _shift(shape, axis: int, step: int, periodic: bool) -> sp.csr_matrix:
+    """(S z)[i] = z[i + step] along ``axis`` of a C-ordered ``shape`` array; 0 beyond a non-periodic end."""
+    idx = np.arange(int(np.prod(shape))).reshape(shape)
+    n = shape[axis]
+    k = np.arange(n)
+    src = (k + step) % n
+    ok = np.ones(n, bool) if periodic else (k + step >= 0) & (k + step < n)
+    rows = np.take(idx, k[ok], axis=axis).ravel()
+    cols = np.take(idx, src[ok], axis=axis).ravel()
+    return sp.csr_matrix((np.ones(rows.size), (rows, cols)), shape=(idx.size, idx.size))
 
 
 def _restrict_rows(A, mask):
@@ -155,6 +167,13 @@ class MACSystem:
         wb_y, wa_y = (np.broadcast_to(w[None, :], (nfx, nfy)).ravel() for w in ay.face_weights())
         wb_x, wa_x = (np.broadcast_to(w[:, None], (nfx, nfy)).ravel() for w in ax.face_weights())
         self._w = {"cu": (half_u, half_u), "cv": (half_u, half_u), "ku": (wb_y, wa_y), "kv": (wb_x, wa_x)}
+        # the jumps one node further on (wide schemes): the jump of the neighbouring face along the flux direction
+        wide = {"cu": ((nx, ny), 0, ax.periodic), "cv": ((nx, ny), 1, ay.periodic),
+                "ku": ((nfx, nfy), 1, ay.periodic), "kv": ((nfx, nfy), 0, ax.periodic)}
+        jumps = {"cu": self.ju_cells, "cv": self.jv_cells, "ku": self.ju_corners, "kv": self.jv_corners}
+        self._jump_op = jumps
+        self._jump_lo = {k: (_shift(*wide[k][:2], -1, wide[k][2]) @ J).tocsr() for k, J in jumps.items()}
+        self._jump_hi = {k: (_shift(*wide[k][:2], +1, wide[k][2]) @ J).tocsr() for k, J in jumps.items()}
         with np.errstate(divide="ignore"):
             self._inv_delta = {
                 "cu": 1.0 / np.broadcast_to(ax.widths[:, None], (nx, ny)).ravel(),
@@ -203,24 +222,25 @@ class MACSystem:
         return np.concatenate([ru, rv, rc])
 
     def _corrections(self, u, v, nu):
-        """{face set: (c, dc/dU, jump)} of the upwind corrections (empty for the central scheme).
+        """{face set: (K, ∂K/∂U, ∂K/∂Δ, ∂K/∂Δ₋, ∂K/∂Δ₊)} of the flux corrections (empty for central).
 
         Face sets: ``cu`` u·u at cells (advecting u_c), ``cv`` v·v at cells
         (v_c), ``ku`` u·v at corners advecting u with v_k, ``kv`` advecting v
-        with u_k.
+        with u_k. The convective flux of each face is the central one minus K.
         """
         scheme = check_scheme(self.convection_scheme)
         if scheme == "central":
             return {}
         uc, vc, uk, vk = self._parts(u, v)
         adv = {"cu": uc, "cv": vc, "ku": vk, "kv": uk}
-        jump = {"cu": self.ju_cells @ u, "cv": self.jv_cells @ v, "ku": self.ju_corners @ u,
-                "kv": self.jv_corners @ v}
+        comp = {"cu": u, "cv": v, "ku": u, "kv": v}
         out = {}
         for k, U in adv.items():
+            phi = comp[k]
+            d = self._jump_op[k] @ phi
+            lo, hi = (self._jump_lo[k] @ phi, self._jump_hi[k] @ phi) if scheme in WIDE else (d, d)
             wb, wa = self._w[k]
-            c, dc = upwind_coefficient(U, wb, wa, nu * self._inv_delta[k], scheme)
-            out[k] = (c, dc, jump[k])
+            out[k] = flux_correction(U, d, lo, hi, wb, wa, nu * self._inv_delta[k], scheme)
         return out
 
     def _convection(self, u, v, nu):
@@ -228,10 +248,32 @@ class MACSystem:
         cu, cv = self._conv_u(u, v), self._conv_v(u, v)
         corr = self._corrections(u, v, nu)
         if corr:
-            k = {name: c * j for name, (c, _, j) in corr.items()}
-            cu = cu - self.cdu @ k["cu"] - self.kdu @ k["ku"]
-            cv = cv - self.kdv @ k["kv"] - self.cdv @ k["cv"]
+            cu = cu - self.cdu @ corr["cu"][0] - self.kdu @ corr["ku"][0]
+            cv = cv - self.kdv @ corr["kv"][0] - self.cdv @ corr["cv"][0]
         return cu, cv
+
+    def _correction_jacobian(self, u, v, nu):
+        """{(row, column) component: ∂(Σ D K)/∂(u or v)} of the corrections, components "u"/"v"."""
+        corr = self._corrections(u, v, nu)
+        if not corr:
+            return {}
+        dg = sp.diags
+        div = {"cu": ("u", self.cdu), "ku": ("u", self.kdu), "kv": ("v", self.kdv), "cv": ("v", self.cdv)}
+        adv = {"cu": ("u", self.u_cells), "cv": ("v", self.v_cells), "ku": ("v", self.v_corners),
+               "kv": ("u", self.u_corners)}
+        advected = {"cu": "u", "cv": "v", "ku": "u", "kv": "v"}
+        out = {}
+        for k, (K, dU, dd, dlo, dhi) in corr.items():
+            row, D = div[k]
+            col, A = adv[k]
+            parts = [((row, col), D @ dg(dU) @ A)]
+            J = dg(dd) @ self._jump_op[k]
+            if np.any(dlo) or np.any(dhi):
+                J = J + dg(dlo) @ self._jump_lo[k] + dg(dhi) @ self._jump_hi[k]
+            parts.append(((row, advected[k]), D @ J))
+            for key, M in parts:
+                out[key] = M if key not in out else out[key] + M
+        return out
 
     def _parts(self, u, v):
         uc = self.u_cells @ u
@@ -261,16 +303,12 @@ class MACSystem:
             Juv = rho * (self.kdu @ dg(uk) @ self.v_corners)
             Jvu = rho * (self.kdv @ dg(vk) @ self.u_corners)
             Jvv = Jvv + rho * (self.kdv @ dg(uk) @ self.v_corners + self.cdv @ dg(2 * vc) @ self.v_cells)
-            corr = self._corrections(u, v, mu / rho)
-            if corr:  # d(c(U) Δφ) = c'(U) Δφ dU + c(U) dΔφ
-                (c_cu, d_cu, j_cu), (c_cv, d_cv, j_cv) = corr["cu"], corr["cv"]
-                (c_ku, d_ku, j_ku), (c_kv, d_kv, j_kv) = corr["ku"], corr["kv"]
-                Juu = Juu - rho * (self.cdu @ (dg(d_cu * j_cu) @ self.u_cells + dg(c_cu) @ self.ju_cells)
-                                   + self.kdu @ dg(c_ku) @ self.ju_corners)
-                Juv = Juv - rho * (self.kdu @ dg(d_ku * j_ku) @ self.v_corners)
-                Jvu = Jvu - rho * (self.kdv @ dg(d_kv * j_kv) @ self.u_corners)
-                Jvv = Jvv - rho * (self.kdv @ dg(c_kv) @ self.jv_corners
-                                   + self.cdv @ (dg(d_cv * j_cv) @ self.v_cells + dg(c_cv) @ self.jv_cells))
+            dK = self._correction_jacobian(u, v, mu / rho)
+            if dK:  # the corrections enter with a minus sign: F = central − K
+                Juu = Juu - rho * dK[("u", "u")]
+                Juv = Juv - rho * dK[("u", "v")]
+                Jvu = Jvu - rho * dK[("v", "u")]
+                Jvv = Jvv - rho * dK[("v", "v")]
         if mass_coefficient:
             Juu = Juu + mass_coefficient * sp.identity(self.n_u)
             Jvv = Jvv + mass_coefficient * sp.identity(self.n_v)
