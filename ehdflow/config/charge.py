@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from ehdflow.config.schema import meta
 
 INJECTION_LAWS = ("constant", "schottky", "linear_onset")
+TRANSPORT_SCHEMES = ("exponential_fitting", "tvd")
 
 
 @dataclass(frozen=True)
@@ -37,6 +38,12 @@ class ChargeSection:
                                           lo=0.01, hi=100.0)
     field_enhanced_dissociation: bool = meta(True, doc="bipolar / injection_conduction: k_d(E) = k_d0 F(w(|E|)) "
                                              "(Onsager); false: k_d = k_d0")
+    transport_scheme: str = meta("exponential_fitting", choices=TRANSPORT_SCHEMES,
+                                 doc="face flux of the charge transport (docs/charge_transport.md): "
+                                     "exponential_fitting = Scharfetter-Gummel (exact for 1-D constant-field "
+                                     "drift-diffusion; first order where drift dominates); tvd = limited "
+                                     "second-order upwind drift (C1 product van Albada limiter, "
+                                     "positivity-preserving) plus central diffusion")
     transient_time_s: float = meta(0.0, "s", "0: steady solve; > 0: backward-Euler transient from "
                                    "charge-free liquid to this time", lo=0.0, hi=1e6)
     transient_steps: int = meta(100, "", "transient: number of equal time steps", lo=1, hi=1000000)

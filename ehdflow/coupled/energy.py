@@ -1,14 +1,15 @@
 """The electric power balance of a coupled state, exact at the discrete level.
 
-For each species k and transport face f the Scharfetter–Gummel flux splits as
+For each species k and transport face f the flux splits as
 
-    F = (a_L − a_R) q̄ − ½ (a_L + a_R)(q_R − q_L),      a_L − a_R = |f| (s_k K_k E_n + u_n),
+    F = |f| w q̄ + (F − |f| w q̄),      w = s_k K_k E_n + u_n,
 
 a drift-and-convection part on the face mean q̄ and an (effective, including
-the scheme's own) diffusion part. Multiplying by s_k E_n h = s_k (φ_L − φ_R) and
-summing over faces and species gives, term by term,
+the scheme's own) diffusion part; for the two-point Scharfetter–Gummel flux
+F = a_L q_L − a_R q_R the latter is −½ (a_L + a_R)(q_R − q_L). Multiplying by
+s_k E_n h = s_k (φ_L − φ_R) and summing over faces and species gives, term by term,
 
-    V·I = Σ q̄ K E_n² |f| h  +  Σ s_k q̄ u_n E_n |f| h  −  Σ s_k ½(a_L + a_R)(q_R − q_L) E_n h
+    V·I = Σ q̄ K E_n² |f| h  +  Σ s_k q̄ u_n E_n |f| h  +  Σ s_k (F − |f| w q̄) E_n h
         =       P_ohmic      +        P_convective      +            P_diffusive
 
 where V·I, with I the current leaving the emitter, follows from summation by
@@ -35,13 +36,13 @@ def power_balance(system, x, voltage: float) -> dict:
     p_ohm = p_conv = p_diff = 0.0
     i_emitter = 0.0
     em = f.tag == EMITTER
-    for _, spc, En, aL, aR, qL, qR in ch.face_states(xe, voltage, un):
+    for _, spc, En, w, F, qL, qR in ch.face_fluxes(xe, voltage, un):
         qm = 0.5 * (qL + qR)
         dphi = En * f.h
         p_ohm += float(np.sum(f.area * spc.mobility * En * qm * dphi))
         p_conv += float(np.sum(spc.sign * f.area * un * qm * dphi))
-        p_diff -= float(np.sum(spc.sign * 0.5 * (aL + aR) * (qR - qL) * dphi))
-        F = aL * qL - aR * qR
+        # the rest of the flux, F − |f| w q̄ (= −½(a_L + a_R)(q_R − q_L) for a two-point flux)
+        p_diff += float(np.sum(spc.sign * (F - f.area * w * qm) * dphi))
         i_emitter += spc.sign * float(np.sum((F * f.into_liquid)[em]))
     fu, fv = system.coulomb_force(xe)
     u, v = xf[:fl.n_u], xf[fl.n_u:fl.n_u + fl.n_v]

@@ -173,7 +173,8 @@ class UnipolarInjection(_SpaceChargeModel):
         eps, D = _eps_D(case)
         K = case.liquid.mobility_m2_Vs
         return ChargeSystem(problem.grid, problem.electrode_bc(1.0), eps, [Species("q", 1.0, K, D)],
-                            problem.geometry.gap, backend=case.solver.backend)
+                            problem.geometry.gap, backend=case.solver.backend,
+                            scheme=case.charge.transport_scheme)
 
     def configure(self, sysm, problem, case, voltage):
         law = make_law(case.charge, sysm.eps, case.liquid.temperature_K, voltage, sysm.length)
@@ -217,7 +218,8 @@ class BipolarConduction(_SpaceChargeModel):
         sysm = ChargeSystem(problem.grid, problem.electrode_bc(1.0), eps,
                             [Species("n_plus_C_m3", 1.0, Kp, D * 1.0), Species("n_minus_C_m3", -1.0, Km,
                                                                                D * ch.mobility_ratio)],
-                            problem.geometry.gap, source=source, backend=case.solver.backend)
+                            problem.geometry.gap, source=source, backend=case.solver.backend,
+                            scheme=case.charge.transport_scheme)
         sysm.p_eq = p_eq
         sysm.time_scale = eps / liq.conductivity_S_m
         return sysm
@@ -289,7 +291,8 @@ class InjectionConduction(_SpaceChargeModel):
                    Species("n_plus_C_m3", 1.0, Kp, D),
                    Species("n_minus_C_m3", -1.0, Km, D * ch.mobility_ratio)]
         sysm = ChargeSystem(problem.grid, problem.electrode_bc(1.0), eps, species, problem.geometry.gap,
-                            source=source, backend=case.solver.backend)
+                            source=source, backend=case.solver.backend,
+                            scheme=case.charge.transport_scheme)
         sysm.p_eq = p_eq
         sysm.time_scale = eps / liq.conductivity_S_m
         return sysm

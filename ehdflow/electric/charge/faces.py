@@ -26,7 +26,11 @@ class TransportFaces:
     depth [m]; ``axis``: 0 for x-faces, 1 for y-faces; ``index``: the (i, j)
     of the face in its (nx+1, ny) or (nx, ny+1) array; ``tag``: electrode
     tag on electrode faces (0 inside the liquid); ``vb``: the electrode
-    potential there per volt of applied voltage.
+    potential there per volt of applied voltage. ``dl``, ``dr``: distances from the
+    left/right cell centre to the face (0 on a boundary side) [m]. ``up_l``: the face
+    on the far side of the left cell along the same axis (the second upwind point of a
+    rightward flux), ``up_r`` that beyond the right cell; −1 where there is none (an
+    insulating wall, a boundary side).
     """
 
     left: np.ndarray
@@ -38,6 +42,10 @@ class TransportFaces:
     tag: np.ndarray
     vb: np.ndarray
     n_cells: int
+    dl: np.ndarray = None
+    dr: np.ndarray = None
+    up_l: np.ndarray = None
+    up_r: np.ndarray = None
 
     @property
     def boundary(self) -> np.ndarray:
@@ -100,19 +108,39 @@ def build_faces(grid, op, voltage: float) -> TransportFaces:
         if axis == 0 and grid.periodic_x:
             bnd_lo &= k < n
             bnd_hi &= k > 0
-        for mask, left, right, h in ((interior, L, R, fd.hl + fd.hr), (bnd_lo, -1, R, fd.hr),
-                                     (bnd_hi, L, -1, fd.hl)):
+        zero = np.zeros(shape)
+        for mask, left, right, h, dl, dr in ((interior, L, R, fd.hl + fd.hr, fd.hl, fd.hr),
+                                             (bnd_lo, -1, R, fd.hr, zero, fd.hr),
+                                             (bnd_hi, L, -1, fd.hl, fd.hl, zero)):
             sel = np.nonzero(mask)
             cnt = sel[0].size
             parts.append(dict(
                 left=np.broadcast_to(left, shape)[sel] if np.ndim(left) else np.full(cnt, -1),
                 right=np.broadcast_to(right, shape)[sel] if np.ndim(right) else np.full(cnt, -1),
-                h=np.asarray(h)[sel], area=(grid.dy[None, :] if axis == 0 else grid.dx[:, None]) * np.ones(shape),
+                h=np.asarray(h)[sel], dl=np.asarray(dl)[sel], dr=np.asarray(dr)[sel],
+                area=(grid.dy[None, :] if axis == 0 else grid.dx[:, None]) * np.ones(shape),
                 axis=np.full(cnt, axis), i=sel[0], j=sel[1],
                 tag=np.where(mask & ~interior, fd.tag, 0)[sel], vb=(fd.v / voltage)[sel] if cnt else np.zeros(0)))
             parts[-1]["area"] = parts[-1]["area"][sel]
     cat = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
-    return TransportFaces(cat["left"].astype(np.int64), cat["right"].astype(np.int64), cat["h"].astype(float),
-                          cat["area"].astype(float), cat["axis"].astype(np.int64),
+    left, right, axis = cat["left"].astype(np.int64), cat["right"].astype(np.int64), cat["axis"].astype(np.int64)
+    up_l, up_r = _upwind_neighbours(left, right, axis, nx * ny)
+    return TransportFaces(left, right, cat["h"].astype(float), cat["area"].astype(float), axis,
                           (cat["i"].astype(np.int64), cat["j"].astype(np.int64)), cat["tag"].astype(np.int64),
-                          cat["vb"].astype(float), nx * ny)
+                          cat["vb"].astype(float), nx * ny, cat["dl"].astype(float), cat["dr"].astype(float),
+                          up_l, up_r)
+
+
+def _upwind_neighbours(left, right, axis, n_cells):
+    """(up_l, up_r): per face, the face beyond its left cell and the face beyond its right cell (−1: none)."""
+    nf = left.size
+    low = np.full((2, n_cells), -1, dtype=np.int64)    # the face whose right side is the cell, per axis
+    high = np.full((2, n_cells), -1, dtype=np.int64)   # the face whose left side is the cell
+    f = np.arange(nf)
+    m = right >= 0
+    low[axis[m], right[m]] = f[m]
+    m = left >= 0
+    high[axis[m], left[m]] = f[m]
+    up_l = np.where(left >= 0, low[axis, np.maximum(left, 0)], -1)
+    up_r = np.where(right >= 0, high[axis, np.maximum(right, 0)], -1)
+    return up_l.astype(np.int64), up_r.astype(np.int64)

@@ -7,8 +7,11 @@ D_k. Residuals per cell (per unit depth):
     Poisson   R_φ = (A φ − b_bc) − |Ω| Σ_k s_k q_k              (A: −∇·ε∇, from ``numerics.diffusion``)
     species   R_k = Σ_faces F_k − |Ω| S_k(q, |E|) + |Ω| (q_k − q_k^old)/Δt
 
-with the Scharfetter–Gummel face flux F_k of ``numerics.kernels.charge_transport``
-(drift velocity w = s_k K_k E·n + u·n). Electrode faces hold a boundary
+with the face flux F_k of the drift velocity w = s_k K_k E·n + u·n chosen by
+``scheme`` (``[charge] transport_scheme``): the Scharfetter–Gummel flux of
+``numerics.kernels.charge_transport`` ("exponential_fitting"), or the limited
+second-order upwind flux with central diffusion of
+``numerics.kernels.charge_tvd`` ("tvd", docs/charge_transport.md). Electrode faces hold a boundary
 density: the injection law q₀(E) for the injected species at the emitter,
 0 elsewhere (ions reaching an electrode leave; none enter). The full
 Jacobian (transport, Poisson coupling, injection law, source terms in q)
@@ -32,6 +35,11 @@ from ehdflow.electric.charge.faces import build_faces
 from ehdflow.errors import ConvergenceError
 from ehdflow.numerics.diffusion import assemble_diffusion
 from ehdflow.numerics.kernels import get_backend
+
+#: face-flux schemes of the species transport (``[charge] transport_scheme``)
+SCHEMES = ("exponential_fitting", "tvd")
+#: the TVD limiter's ε in units of q_s h/d² (see ``ChargeSystem._tvd_fluxes``)
+TVD_EPSILON = 1.0
 
 
 @dataclass(frozen=True)
@@ -63,9 +71,15 @@ class ChargeSystem:
     """
 
     def __init__(self, grid, bc_unit, permittivity: float, species, length: float,
-                 injection=None, source=None, backend: str = "numba"):
+                 injection=None, source=None, backend: str = "numba", scheme: str = "exponential_fitting"):
+        if scheme not in SCHEMES:
+            from ehdflow.errors import CaseError
+
+            raise CaseError("charge.transport_scheme", scheme, " or ".join(repr(s) for s in SCHEMES))
         self.grid, self.eps, self.species, self.length = grid, permittivity, tuple(species), length
         self.injection, self.source, self.k = dict(injection or {}), source, get_backend(backend, "charge")
+        self.scheme = scheme
+        self.kt = get_backend(backend, "charge_tvd") if scheme == "tvd" else None
         op = assemble_diffusion(grid, permittivity, bc_unit)
         self.A = op.to_sparse().tocsr()
         self.rhs1 = op.rhs_bc.ravel().copy()
@@ -140,17 +154,14 @@ class ChargeSystem:
             w = spc.sign * spc.mobility * En
             if un is not None:
                 w = w + un
-            k.face_coefficients(w, spc.diffusivity, f.h, f.area, aL, aR, daL, daR)
-            qb = np.zeros(nf)
-            dqb = np.zeros(nf)
-            if s in self.injection:
-                tag, law = self.injection[s]
-                m = f.tag == tag
-                Ein = f.into_liquid[m] * En[m]
-                qb[m], dqb[m] = law(Ein)
+            qb, dqb = self._boundary_density(s, En)
             qL = np.where(f.left >= 0, qs[s][np.maximum(f.left, 0)], qb)
             qR = np.where(f.right >= 0, qs[s][np.maximum(f.right, 0)], qb)
-            F = aL * qL - aR * qR
+            if self.scheme == "tvd":
+                F, tvd = self._tvd_fluxes(w, spc.diffusivity, qL, qR, voltage)
+            else:
+                k.face_coefficients(w, spc.diffusivity, f.h, f.area, aL, aR, daL, daR)
+                F = aL * qL - aR * qR
             div = k.face_divergence(f.left, f.right, F, np.zeros(n))
             Rq = div
             diag_extra = np.zeros(n)
@@ -166,7 +177,7 @@ class ChargeSystem:
             R[off:off + n] = np.where(self.free, Rq, qs[s])
             if not jacobian:
                 continue
-            dFdw = daL * qL - daR * qR
+            dFdw = tvd[4] if self.scheme == "tvd" else daL * qL - daR * qR
             if velocity_jacobian:
                 for side, sgn in ((f.left, 1.0), (f.right, -1.0)):
                     ok = side >= 0
@@ -174,14 +185,17 @@ class ChargeSystem:
                     w_cols.append(np.nonzero(ok)[0])
                     w_vals.append(sgn * dFdw[ok])
             dwdphi = spc.sign * spc.mobility / f.h
-            cap = 8 * nf
-            r_, c_, v_ = np.empty(cap, np.int64), np.empty(cap, np.int64), np.empty(cap)
-            cnt = k.transport_triplets(f.left, f.right, aL, aR, dFdw, dwdphi, off, 0, r_, c_, v_)
-            rows.append(r_[:cnt])
-            cols.append(c_[:cnt])
-            vals.append(v_[:cnt])
+            if self.scheme == "tvd":
+                self._tvd_jacobian(tvd, dFdw, dwdphi, dqb, off, rows, cols, vals)
+            else:
+                cap = 8 * nf
+                r_, c_, v_ = np.empty(cap, np.int64), np.empty(cap, np.int64), np.empty(cap)
+                cnt = k.transport_triplets(f.left, f.right, aL, aR, dFdw, dwdphi, off, 0, r_, c_, v_)
+                rows.append(r_[:cnt])
+                cols.append(c_[:cnt])
+                vals.append(v_[:cnt])
             # injection law: q_b depends on the normal field at the emitter face
-            inj = np.nonzero(dqb != 0.0)[0]
+            inj = np.nonzero(dqb != 0.0)[0] if self.scheme != "tvd" else np.zeros(0, np.int64)
             if inj.size:
                 lb = f.left[inj] < 0
                 cell = np.where(lb, f.right[inj], f.left[inj])
@@ -205,6 +219,75 @@ class ChargeSystem:
             return R, J, Jw
         return R, J
 
+    def _boundary_density(self, s, En):
+        """(q_b, dq_b/dE_in) on every face: the injection law on the injecting electrode of species ``s``."""
+        f = self.faces
+        nf = En.size
+        qb = np.zeros(nf)
+        dqb = np.zeros(nf)
+        if s in self.injection:
+            tag, law = self.injection[s]
+            m = f.tag == tag
+            qb[m], dqb[m] = law(f.into_liquid[m] * En[m])
+        return qb, dqb
+
+    def _tvd_fluxes(self, w, D, qL, qR, voltage):
+        """TVD face fluxes F and (dF/dq_L, dF/dq_R, dF/dq_LL, dF/dq_RR, dF/dw) of one species.
+
+        The limiter's ε (a slope below which the reconstruction fades out) is ``TVD_EPSILON`` q_s h/d² per
+        face (q_s = εV/d², h the face's centre distance): O(h), so a flat region loses at most O(h²)."""
+        f = self.faces
+        e4 = (TVD_EPSILON * self.charge_scale(voltage) * f.h / self.length ** 2) ** 4
+        nf = w.size
+        has_l, has_r = f.up_l >= 0, f.up_r >= 0
+        gl, gr = np.maximum(f.up_l, 0), np.maximum(f.up_r, 0)
+        qLL = np.where(has_l, qL[gl], 0.0)        # the left-side value of the face beyond the left cell
+        qRR = np.where(has_r, qR[gr], 0.0)
+        hLL = np.where(has_l, f.h[gl], 0.0)
+        hRR = np.where(has_r, f.h[gr], 0.0)
+        bL = (f.left < 0).astype(np.int64)
+        bR = (f.right < 0).astype(np.int64)
+        F, dqL, dqR, dqLL, dqRR, dw = (np.empty(nf) for _ in range(6))
+        self.kt.tvd_fluxes(w, D, f.h, f.dl, f.dr, f.area, qL, qR, qLL, qRR, hLL, hRR, bL, bR, e4,
+                           F, dqL, dqR, dqLL, dqRR, dw)
+        return F, (dqL, dqR, dqLL, dqRR, dw)
+
+    def _tvd_jacobian(self, tvd, dFdw, dwdphi, dqb, off, rows, cols, vals):
+        """COO entries of the TVD fluxes of the species at offset ``off`` (densities, potentials, and the
+        injection law: a boundary value in any of the four stencil slots depends on its face's field)."""
+        f = self.faces
+        nf = f.left.size
+        dqL, dqR, dqLL, dqRR, _ = tvd
+        gl, gr = np.maximum(f.up_l, 0), np.maximum(f.up_r, 0)
+        cLL = np.where(f.up_l >= 0, f.left[gl], -1)
+        cRR = np.where(f.up_r >= 0, f.right[gr], -1)
+        cap = 12 * nf
+        r_, c_, v_ = np.empty(cap, np.int64), np.empty(cap, np.int64), np.empty(cap)
+        cnt = self.kt.tvd_triplets(f.left, f.right, f.left, f.right, cLL, cRR, dqL, dqR, dqLL, dqRR, dFdw,
+                                   dwdphi, off, 0, r_, c_, v_)
+        rows.append(r_[:cnt])
+        cols.append(c_[:cnt])
+        vals.append(v_[:cnt])
+        if not np.any(dqb != 0.0):
+            return
+        # slot -> (boundary face whose value it holds, or -1); q_b(g) = law(E_in(g)), dE_in/dφ_cell = −1/h_g
+        cell_of = np.where(f.left >= 0, f.left, f.right)   # the liquid cell beside each boundary face
+        for slot_face, dF in ((np.where(f.left < 0, np.arange(nf), -1), dqL),
+                              (np.where(f.right < 0, np.arange(nf), -1), dqR),
+                              (np.where((f.up_l >= 0) & (cLL < 0), f.up_l, -1), dqLL),
+                              (np.where((f.up_r >= 0) & (cRR < 0), f.up_r, -1), dqRR)):
+            g = np.maximum(slot_face, 0)
+            m = (slot_face >= 0) & (dqb[g] != 0.0)
+            if not np.any(m):
+                continue
+            val = dF[m] * dqb[g[m]] * (-1.0 / f.h[g[m]])
+            col = cell_of[g[m]]
+            for side, sgn in ((f.left, 1.0), (f.right, -1.0)):
+                ok = side[m] >= 0
+                rows.append(off + side[m][ok])
+                cols.append(col[ok])
+                vals.append(sgn * val[ok])
+
     def scaled(self, R, voltage):
         """Residual per cell in units of q_s |Ω| (Poisson) and q_s |Ω| / t_transit (species)."""
         qs, tt = self.charge_scale(voltage), self.transit_time(voltage)
@@ -223,7 +306,10 @@ class ChargeSystem:
 
     def solve_steady(self, voltage, x0=None, un=None, tol=1e-8, max_iter=60, dtau0=0.1,
                      what="space-charge Newton"):
-        """Newton with pseudo-transient continuation; returns (x, NewtonInfo)."""
+        """Newton with pseudo-transient continuation; returns (x, NewtonInfo).
+
+        With the TVD scheme each step is backtracked until the scaled residual's 2-norm falls (see
+        ``_backtrack``)."""
         t0 = time.perf_counter()
         x = self.initial(voltage) if x0 is None else np.array(x0, dtype=float)
         n = self.n
@@ -244,6 +330,8 @@ class ChargeSystem:
                 raise ConvergenceError(what + " (singular Jacobian)", info.residuals, tol, state=x) from None
             xn = x + dx
             xn[n:] = np.maximum(xn[n:], 0.0)
+            if self.scheme == "tvd":
+                xn = self._backtrack(x, dx, R, xn, voltage, un)
             Rn, Jn = self.evaluate(xn, voltage, un)
             rn = float(np.max(np.abs(self.scaled(Rn, voltage))))
             if not np.isfinite(rn) or (rn > 1e3 * r and rn > 1e-6):
@@ -270,6 +358,21 @@ class ChargeSystem:
         info.wall_time = time.perf_counter() - t0
         raise ConvergenceError(what, info.residuals, tol, state=x)
 
+    def _backtrack(self, x, dx, R, xn, voltage, un, halvings=10):
+        """The step x + λ dx (λ = 1, ½, ¼, …; q clipped at 0) whose scaled residual 2-norm first falls below
+        that at x; the full step if none does. The limited flux is only C¹: from a non-monotone iterate a
+        full Newton step can land on another limiter state and Newton can cycle between the two."""
+        r0 = float(np.linalg.norm(self.scaled(R, voltage)))
+        lam, trial = 1.0, xn
+        for _ in range(halvings):
+            rt = float(np.linalg.norm(self.scaled(self.evaluate(trial, voltage, un, jacobian=False)[0], voltage)))
+            if np.isfinite(rt) and rt < r0:
+                return trial
+            lam *= 0.5
+            trial = x + lam * dx
+            trial[self.n:] = np.maximum(trial[self.n:], 0.0)
+        return xn
+
     def step_transient(self, voltage, x_old, dt, un=None, tol=1e-10, max_iter=30):
         """One backward-Euler step of length ``dt`` [s]; returns (x, NewtonInfo)."""
         n = self.n
@@ -291,12 +394,39 @@ class ChargeSystem:
         raise ConvergenceError("space-charge transient Newton", info.steps, tol, state=x)
 
     # ---- outputs ------------------------------------------------------
+    def face_fluxes(self, x, voltage, un=None):
+        """Per species: (index, species, E·n, w, F, q_L, q_R) on every transport face, for either scheme.
+
+        w = s K E·n + u·n is the drift velocity, F the face flux of the residual (left → right) and q_L,
+        q_R the densities either side (the injection density on the emitter faces, 0 on other electrodes).
+        """
+        n, f, k = self.n, self.faces, self.k
+        En = f.normal_field(x[:n], voltage)
+        nf = En.size
+        for s, spc in enumerate(self.species):
+            q = x[(s + 1) * n:(s + 2) * n]
+            w = spc.sign * spc.mobility * En + (0.0 if un is None else un)
+            qb = self._boundary_density(s, En)[0]
+            qL = np.where(f.left >= 0, q[np.maximum(f.left, 0)], qb)
+            qR = np.where(f.right >= 0, q[np.maximum(f.right, 0)], qb)
+            if self.scheme == "tvd":
+                F = self._tvd_fluxes(w, spc.diffusivity, qL, qR, voltage)[0]
+            else:
+                aL, aR, daL, daR = (np.empty(nf) for _ in range(4))
+                k.face_coefficients(w, spc.diffusivity, f.h, f.area, aL, aR, daL, daR)
+                F = aL * qL - aR * qR
+            yield s, spc, En, w, F, qL, qR
+
     def face_states(self, x, voltage, un=None):
-        """Per species: (index, species, E·n, a_L, a_R, q_L, q_R) on every transport face.
+        """Per species: (index, species, E·n, a_L, a_R, q_L, q_R) on every transport face (the two-point
+        exponentially fitted scheme only; ``face_fluxes`` serves both schemes).
 
         The face field, the flux coefficients of the drift w = s K E·n + u·n and the densities either
         side (the injection density on the emitter faces, 0 on other electrodes); F = a_L q_L − a_R q_R.
         """
+        if self.scheme != "exponential_fitting":
+            raise ValueError(f"face_states: the {self.scheme!r} flux is not a two-point a_L q_L - a_R q_R; "
+                             "use face_fluxes")
         n, f, k = self.n, self.faces, self.k
         En = f.normal_field(x[:n], voltage)
         nf = En.size
@@ -305,11 +435,7 @@ class ChargeSystem:
             q = x[(s + 1) * n:(s + 2) * n]
             w = spc.sign * spc.mobility * En + (0.0 if un is None else un)
             k.face_coefficients(w, spc.diffusivity, f.h, f.area, aL, aR, daL, daR)
-            qb = np.zeros(nf)
-            if s in self.injection:
-                tag, law = self.injection[s]
-                m = f.tag == tag
-                qb[m] = law(f.into_liquid[m] * En[m])[0]
+            qb = self._boundary_density(s, En)[0]
             qL = np.where(f.left >= 0, q[np.maximum(f.left, 0)], qb)
             qR = np.where(f.right >= 0, q[np.maximum(f.right, 0)], qb)
             yield s, spc, En, aL, aR, qL, qR
@@ -319,8 +445,8 @@ class ChargeSystem:
         f = self.faces
         out: dict[int, float] = {}
         bnd = f.boundary
-        for _, spc, _, aL, aR, qL, qR in self.face_states(x, voltage, un):
-            into_electrode = -(aL * qL - aR * qR) * f.into_liquid
+        for _, spc, _, _, F, _, _ in self.face_fluxes(x, voltage, un):
+            into_electrode = -F * f.into_liquid
             for tag in np.unique(f.tag[bnd]):
                 m = bnd & (f.tag == tag)
                 out[int(tag)] = out.get(int(tag), 0.0) + spc.sign * float(np.sum(into_electrode[m]))

@@ -23,11 +23,13 @@ from types import ModuleType
 
 BACKENDS = ("numba", "numpy")
 #: kernel family -> (numba module, NumPy reference module), by module name
-FAMILIES = {"stencil": ("stencil", "reference"), "charge": ("charge_transport", "charge_reference")}
+FAMILIES = {"stencil": ("stencil", "reference"), "charge": ("charge_transport", "charge_reference"),
+            "charge_tvd": ("charge_tvd", "charge_tvd_reference")}
 
 
 def get_backend(name: str = "numba", family: str = "stencil") -> ModuleType:
-    """The kernel module of ``family`` ("stencil": 5-point operator; "charge": charge transport) for
+    """The kernel module of ``family`` ("stencil": 5-point operator; "charge": Scharfetter-Gummel charge
+    transport; "charge_tvd": limited second-order charge transport) for
     backend ``name`` ("numba" or its NumPy twin "numpy"). Any other name is a CaseError, never a silent
     fallback."""
     import importlib
