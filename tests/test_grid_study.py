@@ -65,7 +65,7 @@ def test_grid_study_command_on_a_flow_case(tmp_path):
                                 ("flow_rate", "flow_rate_per_pair_mL_min", "mL_min")):
             f3, f2, f1 = (levels[lv][k][col] for lv in (0, 1, 2))
             assert float(row[col]) == pytest.approx(f1, rel=1e-9)      # the finest level is reported
-            p, ext, band = _gci(f1, f2, f3, curve.FORMAL_ORDER)
+            p, ext, band = _gci(f1, f2, f3, curve.formal_order(case))
             pump = float(row[f"{name}_Pa" if name == "pressure" else f"{name}_mL_min"])
             factor = pump / f1
             assert float(row[f"{name}_gci"]) == pytest.approx(band / abs(f1), rel=1e-8)
@@ -76,3 +76,13 @@ def test_grid_study_command_on_a_flow_case(tmp_path):
             else:
                 assert float(row[f"{name}_observed_order"]) == pytest.approx(p, rel=1e-8)
             assert band > 0
+
+
+def test_order_cap_follows_the_schemes():
+    base = ["flow.coupling='one_way'"]
+    assert curve.formal_order(load_case(CASE, base)) == 1.0
+    assert curve.formal_order(load_case(CASE, [*base, "charge.transport_scheme='tvd'"])) == 2.0
+    assert curve.formal_order(load_case(CASE, [*base, "charge.transport_scheme='tvd'",
+                                               "flow.convection_scheme='upwind'"])) == 1.0
+    assert curve.formal_order(load_case(CASE, [*base, "charge.transport_scheme='tvd'", "flow.inertia=false",
+                                               "flow.convection_scheme='upwind'"])) == 2.0

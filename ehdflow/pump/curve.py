@@ -25,8 +25,16 @@ from ehdflow.pump.scaling import PumpScaling, scale_to_pump
 from ehdflow.sweep.cache import PointCache
 from ehdflow.sweep.task import task_key
 
-#: formal order of the pair solve (first-order charge transport): the GCI caps the observed order here
+#: formal order of the pair solve with first-order charge transport: the GCI caps the observed order here
 FORMAL_ORDER = 1.0
+
+
+def formal_order(case) -> float:
+    """The GCI's order cap for ``case``: 2 with TVD charge transport (``charge.transport_scheme``) and a
+    second-order momentum convection (central, van_albada, or none: Stokes), else ``FORMAL_ORDER``."""
+    second = case.charge.transport_scheme == "tvd" and (
+        not case.flow.inertia or case.flow.convection_scheme in ("central", "van_albada"))
+    return 2.0 if second else FORMAL_ORDER
 
 
 def _point_record(case, problem, pt, voltage) -> dict:
@@ -140,7 +148,7 @@ def pump_rows(case, per_level, breakdown=None) -> list[dict]:
         if len(levels) >= 3:
             f3, f2, f1 = (per_level[lv][k] for lv in levels[-3:])
             for name, col in (("pressure", "pressure_per_pair_Pa"), ("flow_rate", "flow_rate_per_pair_mL_min")):
-                g = grid_convergence(f1[col], f2[col], f3[col], order_cap=FORMAL_ORDER)
+                g = grid_convergence(f1[col], f2[col], f3[col], order_cap=formal_order(case))
                 factor = row["pressure_Pa"] / f1[col] if name == "pressure" and f1[col] else \
                     (row["flow_rate_mL_min"] / f1[col] if f1[col] else 0.0)
                 row[f"{name}_gci"] = g.gci_fine
