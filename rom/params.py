@@ -191,7 +191,8 @@ class RobotParams:
         """Plain SI dictionary of all values (for output metadata)."""
         d = asdict(self)
         c = self.pump.curve
-        d["pump"] = {"response_time": self.pump.response_time, "curve": c.source,
+        from_file = getattr(c, "response", None) is not None
+        d["pump"] = {"response_time": None if from_file else self.pump.response_time, "curve": c.source,
                      "curve_pairs": c.pairs, "internal_resistance": self.pump.internal_resistance}
         if isinstance(c, RingPumpCurve):
             d["pump"].update({"voltage_range_V": list(c.voltage_range), "extrapolation": c.extrapolation,

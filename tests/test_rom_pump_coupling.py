@@ -190,3 +190,18 @@ def test_continuous_pressure_scaling_and_eq9_units(tmp_path):
     r = {**raw, "pump": {k: x for k, x in raw["pump"].items() if k != "response_time_ms"}}
     with pytest.raises(CaseError, match="response_time_ms"):
         params_from_dict(r)
+
+
+def test_cli_pump_table_range_and_extrapolation(tmp_path, capsys):
+    from ehdflow.cli.main import main
+
+    folder = tmp_path / "pc"
+    write_pump_curve(folder, pairs=10, cp=15.0, cq=11.0, dp_scale=DP, q_scale=1e3, volts=(1.0, 2.0, 3.0))
+    args = ["ring", "simulate", "--pump-table", str(folder), "--duration-s", "0.5", "--out", str(tmp_path / "o")]
+    assert main(args + ["--voltage-kV", "4.5"]) == 2
+    err = capsys.readouterr().err
+    assert "4.5 kV" in err and "0-3 kV" in err
+    assert main(args + ["--voltage-kV", "4.5", "--extrapolate", "linear", "--quiet"]) == 0
+    assert "extrapolated (linear)" in capsys.readouterr().err
+    summary = json.loads((tmp_path / "o" / "time_response.json").read_text())["summary"]
+    assert summary["pump_flow_limited"] is True and summary["pump_flow_exceeded"] is False
