@@ -44,6 +44,7 @@ nav:
   - Flow: flow.md
   - "Coupled solve: Newton, stability, time averages": coupled.md
   - Pump curves: pump_curves.md
+  - "Pump characteristic, load, operating point": pump_characteristic.md
   - Breakdown margins: breakdown.md
   - Ring model: ring_model.md
   - Sweeps: sweeps.md

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ehdflow.config.units import MM, ML_PER_MIN
+from ehdflow.config.units import ML_PER_MIN, MM
 from ehdflow.errors import CaseError
 
 #: odd terms n = 1 … 2N − 1 of the duct series: the tail Σ_{n > 2N} 1/n⁵ ≈ 1/(4 (2N)⁴) times 192α/π⁵ stays below
