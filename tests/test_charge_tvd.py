@@ -353,3 +353,39 @@ def test_positivity_and_no_overshoot_on_the_injection_layer(C):
     assert np.all(q > 0)
     assert np.max(q) <= e["q0"] * (1 + 1e-12)
     assert np.all(np.diff(q) < 0)
+
+
+# ---- the whole coupled system on a 2-D manufactured solution ---------------------------------------------
+@pytest.fixture()
+def tvd_mms(monkeypatch):
+    """tests/test_coupled_mms.py (graded 2-D plate cell, flow in the drift, Coulomb force, prescribed flow)
+    with the TVD transport."""
+    import dataclasses
+
+    import test_coupled_mms as mms
+
+    monkeypatch.setattr(mms, "CASE", dataclasses.replace(
+        mms.CASE, charge=dataclasses.replace(mms.CASE.charge, transport_scheme="tvd")))
+    return mms
+
+
+@pytest.mark.slow
+def test_coupled_manufactured_solution_is_second_order_without_diffusion(tvd_mms):
+    """D = 0, where the exponentially fitted flux is upwind and every field first order
+    (tests/test_coupled_mms.py): with TVD transport φ, q, u, p and G are second order, max and L2 norms,
+    slopes in [1.8, 2.3] over ny = 12, 18, 24 (nx = 2 ny, cell-size ratios 1.9 and 3). ~10 s alone."""
+    mms = tvd_mms
+    rows = mms.report("tvd drift", [mms.errors(n, 0.0) for n in mms.GRIDS])
+    mms._assert_orders(rows, 1.8, 2.3)
+
+
+def test_coupled_manufactured_solution_with_a_resolved_diffusion_layer(tvd_mms):
+    """D = KV/10 (cell Péclet ~1, q → 0 at the absorbing collector through a resolved layer): φ, u, p, G
+    second order (L2 slopes in [1.8, 2.3]); q only ≈ 1.5 (L2; max 1.4): the positivity-preserving one-sided
+    value at the outflow electrode face, q_U²/(q_U + δ|a|), is q_U/2 where q falls linearly to 0 at the wall
+    (an O(h) face value on one row of cells; docs/charge_transport.md)."""
+    mms = tvd_mms
+    rows = mms.report("tvd diffusive", [mms.errors(n, mms.D_DIFFUSIVE) for n in mms.GRIDS])
+    mms._assert_orders(rows, 1.8, 2.3, norms=("_l2",), fields=("phi", "u", "p", "G"))
+    q = mms.orders(rows, "_l2")["q"]
+    assert 1.3 <= q <= 1.7, q
