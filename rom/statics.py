@@ -76,8 +76,13 @@ def static_lift(params, voltage: float) -> StaticLift:
 
 
 def threshold_voltage(params, v_max=None) -> float:
-    """Smallest DC voltage [V] whose static lift breaks the ring away (nan if none)."""
-    v_max = params.drive.max_voltage if v_max is None else v_max
+    """Smallest DC voltage [V] whose static lift breaks the ring away (nan if none up to ``v_max``: the drive's
+    largest voltage, or the pump curve's last row when the curve may not be extrapolated)."""
+    if v_max is None:
+        v_max = params.drive.max_voltage
+        curve = params.pump.curve
+        if getattr(curve, "extrapolation", "constant") == "none":
+            v_max = min(v_max, curve.voltage_range[1])
     tau = rolling_resistance_torque(params, static=True)
 
     def margin(v):
