@@ -424,8 +424,12 @@ def simulate(model: RingModel, voltage: float, frequency: float, duty: float,
     ts, ys, modes = [], [], []
     mode = 1 if y[2] > 0 else (-1 if y[2] < 0 else STUCK)
     switches = 0
-    pieces = (segments(voltage, frequency, duty, duration) if model.pump_delays == (0.0, 0.0) else
-              delayed_segments(voltage, frequency, duty, duration, *model.pump_delays))
+    delays = model.pump_delays
+    if getattr(model.curve, "response", None) is not None and voltage:   # the dead times at this drive
+        _, d_on, _, d_off = model.curve.response_at(voltage)
+        delays = (d_on, d_off)
+    pieces = (segments(voltage, frequency, duty, duration) if delays == (0.0, 0.0) else
+              delayed_segments(voltage, frequency, duty, duration, *delays))
     base = model
     lag_mixed = getattr(base.curve, "response", None) is not None   # τ_on, τ_off per piece (one may be 0)
     for t0, t1, v in pieces:
