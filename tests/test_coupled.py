@@ -88,7 +88,7 @@ def test_coupling_blocks_are_not_empty():
 def test_newton_converges_quadratically():
     _, _, _, cs, x0 = _system()
     cs.set_closure("gradient", 0.0)
-    x, info = newton_steady(cs, 1000.0, x0, tol=1e-12, chord_ratio=0.0, solver="superlu", max_iter=80,
+    x, info = newton_steady(cs, 1000.0, x0, tol=1e-12, solver="superlu", max_iter=80,
                             newton_switch=1e-2)
     r = np.array(info.residuals)
     newton = [k for k, dt in enumerate(info.pseudo_steps, start=1) if np.isinf(dt)]

@@ -11,13 +11,23 @@
 
 The ordering matters for SuperLU: the saddle-point flow block has zeros on
 its diagonal, so COLAMD column ordering with partial pivoting is used.
+
+``ReusedFactorisation`` solves a sequence of nearby systems (the Newton steps
+of one continuation step, the time steps of a BDF2 run): GMRES on the
+equilibrated matrix, preconditioned by the LU factors of an earlier one, and
+a fresh factorisation only when GMRES needs more than ``max_krylov``
+iterations. One factorisation of the shipped pair Jacobian costs about ten
+preconditioned GMRES iterations (``benchmarks/bench_coupled.py``).
 """
 
 from __future__ import annotations
 
 import importlib.util
 
+import time
+
 import numpy as np
+import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 SOLVERS = ("auto", "superlu", "pardiso")
@@ -59,8 +69,6 @@ class _Equilibrated:
     """Factors of D_r A D_c; ``solve`` returns A⁻¹ b = D_c (D_r A D_c)⁻¹ D_r b."""
 
     def __init__(self, A, row_scale, col_scale, name):
-        import scipy.sparse as sp
-
         self.r, self.c = np.asarray(row_scale, float), np.asarray(col_scale, float)
         As = (sp.diags(self.r) @ A @ sp.diags(self.c)).tocsc()
         self.lu = _Pardiso(As) if name == "pardiso" else spla.splu(As, permc_spec="COLAMD")
@@ -84,3 +92,67 @@ def factorize(A, solver: str = "auto", row_scale=None, col_scale=None):
     if name == "pardiso":
         return _Pardiso(A)
     return spla.splu(A.tocsc(), permc_spec="COLAMD")
+
+
+class ReusedFactorisation:
+    """Solve ``A x = b`` for a sequence of nearby matrices, reusing one LU factorisation.
+
+    ``solve(A, b, rtol)`` runs restarted-free GMRES (at most ``max_krylov`` iterations) on
+    D_r A D_c, with D_r, D_c and the preconditioner (D_r A₀ D_c)⁻¹ of the last factorised
+    matrix A₀; if the scaled ∞-norm residual max|D_r (A x − b)| is not below ``rtol`` of
+    max|D_r b| by then, A itself is factorised and solved directly. Counters:
+    ``factorisations``, ``krylov_iterations``, ``solves``, ``factor_time`` [s].
+    """
+
+    def __init__(self, solver: str = "auto", max_krylov: int = 8):
+        self.solver, self.max_krylov = resolve(solver), int(max_krylov)
+        self.lu = None
+        self.factorisations = self.krylov_iterations = self.solves = 0
+        self.factor_time = 0.0
+
+    def reset(self):
+        """Forget the factors (the next solve factorises)."""
+        self.lu = None
+
+    def factorize(self, A, row_scale, col_scale):
+        t0 = time.perf_counter()
+        self.lu = _Equilibrated(A, row_scale, col_scale, self.solver)
+        self.factor_time += time.perf_counter() - t0
+        self.factorisations += 1
+        return self.lu
+
+    def solve(self, A, b, row_scale, col_scale, rtol: float = 1e-8, reuse: bool = True):
+        """x with max|D_r (A x − b)| ≤ ``rtol`` max|D_r b| (GMRES on the old factors, else a new LU;
+        ``reuse=False``: a new LU at once)."""
+        self.solves += 1
+        b = np.asarray(b, float)
+        if reuse and self.lu is not None and self.lu.r.size == b.size:
+            x = self._krylov(A, b, rtol)
+            if x is not None:
+                return x
+        return self.factorize(A, row_scale, col_scale).solve(b)
+
+    def _krylov(self, A, b, rtol):
+        f = self.lu
+        r, c = f.r, f.c
+        bs = r * b
+        bnorm = float(np.max(np.abs(bs)))
+        if bnorm == 0.0:
+            return np.zeros_like(b)
+        A = sp.csr_matrix(A)
+        n = b.size
+        op = spla.LinearOperator((n, n), matvec=lambda y: r * (A @ (c * y)), dtype=float)
+        pre = spla.LinearOperator((n, n), matvec=f.lu.solve, dtype=float)
+        y0 = f.lu.solve(bs)                       # the old factors' direct answer as the initial guess
+        count = [0]
+
+        def cb(_):
+            count[0] += 1
+
+        y, _ = spla.gmres(op, bs, x0=y0, rtol=rtol * 0.5, atol=0.0, restart=self.max_krylov,
+                          maxiter=1, M=pre, callback=cb, callback_type="pr_norm")
+        self.krylov_iterations += count[0]
+        res = float(np.max(np.abs(op.matvec(y) - bs)))
+        if np.isfinite(res) and res <= rtol * bnorm:
+            return c * y
+        return None

@@ -5,7 +5,9 @@ pseudo-density on the velocity rows when the flow is Stokes). Δτ starts at
 ``dtau0`` times the ion transit time d²/(KV) and follows the residual
 (switched evolution relaxation: Δτ ← Δτ · r_old/r_new, bounded); once the
 scaled residual is below ``newton_switch`` the mass term is dropped and the
-iteration is plain Newton, which converges quadratically. A step whose
+iteration is plain Newton, which converges quadratically. The linear systems
+are solved by GMRES preconditioned with an earlier step's LU factors
+(``linear.ReusedFactorisation``), so most steps cost no factorisation. A step whose
 residual is not finite or grows more than ``growth_limit`` times is refused
 and retried with Δτ/10. Densities are clipped at zero. The scaled residual
 (``CoupledSystem.scales``) is the convergence measure: every block in units
@@ -20,18 +22,20 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 
-from ehdflow.coupled.linear import factorize
+from ehdflow.coupled.linear import ReusedFactorisation, resolve
 from ehdflow.errors import ConvergenceError
 
 
 @dataclass(eq=False)
 class CoupledInfo:
-    """Residual history (scaled ∞-norm per accepted or refused step), Δτ used, timings."""
+    """Residual history (scaled ∞-norm per accepted or refused step), Δτ used, factorisations and
+    GMRES iterations, wall time and factorisation time [s]."""
 
     residuals: list = field(default_factory=list)
     pseudo_steps: list = field(default_factory=list)
     iterations: int = 0
     factorisations: int = 0
+    krylov_iterations: int = 0
     wall_time: float = 0.0
     linear_time: float = 0.0
 
@@ -42,16 +46,26 @@ def scaled_norm(R, scales) -> float:
 
 def newton_steady(system, voltage, x0, tol=1e-9, max_iter=60, dtau0=1.0, newton_switch=1e-4,
                   growth_limit=10.0, solver="auto", what="coupled Newton", info=None, debug=False,
-                  start="pseudo", chord_ratio=0.1):
+                  start="pseudo", linear=None):
     """Steady state of ``system`` at ``voltage`` [V] from ``x0``; returns (x, CoupledInfo).
 
     ``start="newton"`` (a continuation predictor close to the solution) begins with plain Newton and a
-    backtracking line search, and falls back to pseudo-time stepping if that stalls. Once a plain
-    Newton step has contracted the residual by ``chord_ratio``, its LU factors are reused (chord
-    steps) while each step still contracts by 0.3.
+    backtracking line search, and falls back to pseudo-time stepping if that stalls. Each linear
+    system is solved by ``linear`` (a ``ReusedFactorisation``; by default the one the system keeps
+    under the name ``what``, so a continuation reuses the last voltage's factors): GMRES
+    preconditioned by an earlier step's LU factors, to the forcing tolerance η = min(0.1, r) of
+    the current scaled residual r (so Newton stays quadratic; no tighter than needed to reach ``tol``), and a new factorisation only when
+    that fails.
     """
     t0 = time.perf_counter()
     info = CoupledInfo() if info is None else info
+    if linear is None:                   # one factorisation per named solve sequence of this system
+        cache = system.__dict__.setdefault("linear_cache", {})
+        linear = cache.get(what)
+        if linear is None or linear.solver != resolve(solver):
+            linear = cache[what] = ReusedFactorisation(solver)
+    lin = linear
+    f0, tf0, k0 = lin.factorisations, lin.factor_time, lin.krylov_iterations
     ch = system.charge
     tt = ch.transit_time(voltage)
     h = system.grid.height
@@ -66,42 +80,44 @@ def newton_steady(system, voltage, x0, tol=1e-9, max_iter=60, dtau0=1.0, newton_
     dtau = dtau0 * tt
     if start == "newton":
         newton_switch = np.inf
-    lu, chord = None, False
+    factored_at = None                   # Δτ of the last factorisation (inf: plain Newton)
     for it in range(1, max_iter + 1):
         if r <= tol:
             break
         pseudo = r > newton_switch
-        if not chord:
-            A = J + sp.diags(mass / dtau) if pseudo else J
-            tl = time.perf_counter()
-            try:
-                lu = factorize(A, solver, 1.0 / scales, system.unknown_scales(voltage, x))
-            except (RuntimeError, ValueError) as exc:
-                raise ConvergenceError(f"{what} at {voltage:.6g} V (singular Jacobian: {exc})", info.residuals,
-                                       tol, state=x) from None
-            info.linear_time += time.perf_counter() - tl
-            info.factorisations += 1
-        dx = lu.solve(-R)
+        A = J + sp.diags(mass / dtau) if pseudo else J
+        key = dtau if pseudo else np.inf
+        # old factors precondition well only for about the same Δτ: a pseudo step that changed Δτ
+        # by more than 2x since the last factorisation factorises directly
+        reuse = factored_at is not None and (key == factored_at or 0.5 < key / factored_at < 2.0)
+        try:
+            f_before = lin.factorisations
+            dx = lin.solve(A, -R, 1.0 / scales, system.unknown_scales(voltage, x),
+                           rtol=1e-1 if pseudo else max(min(1e-1, r), 0.3 * tol / r),
+                           reuse=reuse or (factored_at is None and not pseudo))
+            if lin.factorisations > f_before:
+                factored_at = key
+        except (RuntimeError, ValueError) as exc:
+            raise ConvergenceError(f"{what} at {voltage:.6g} V (singular Jacobian: {exc})", info.residuals,
+                                   tol, state=x) from None
         info.iterations = it
         lam = 1.0
-        for _ in range(1 if (pseudo or chord) else 4):
+        for _ in range(1 if pseudo else 4):
             xn = x + lam * dx
             xn[n:ne] = np.maximum(xn[n:ne], 0.0)
-            Rn, Jn = system.evaluate(xn, voltage, jacobian=False)
+            Rn, _ = system.evaluate(xn, voltage, jacobian=False)
             rn = scaled_norm(Rn, scales)
-            if pseudo or chord or (np.isfinite(rn) and rn < (1.0 - 1e-4 * lam) * r):
+            if pseudo or (np.isfinite(rn) and rn < (1.0 - 1e-4 * lam) * r):
                 break
             lam *= 0.5
-        ok = np.isfinite(rn) and (rn < (0.3 * r if chord else (growth_limit * r if pseudo else r)))
+        ok = np.isfinite(rn) and (rn < (growth_limit * r if pseudo else r))
         info.residuals.append(rn if np.isfinite(rn) else float("inf"))
         info.pseudo_steps.append(dtau if pseudo else np.inf)
         if debug:
-            print(it, f"{dtau / tt:.2e}", "pseudo" if pseudo else ("chord" if chord else "newton"), f"{rn:.2e}",
+            print(it, f"{dtau / tt:.2e}", "pseudo" if pseudo else "newton", f"{rn:.2e}",
+                  f"fact {lin.factorisations} krylov {lin.krylov_iterations}",
                   {k: f"{v:.1e}" for k, v in block_norms(system, Rn, scales).items()})
         if not ok:
-            if chord:
-                chord = False                    # refresh the Jacobian at x and redo the step
-                continue
             if not pseudo:
                 newton_switch = r / 10.0         # Newton was too bold here: back to pseudo-time
             else:
@@ -112,14 +128,27 @@ def newton_steady(system, voltage, x0, tol=1e-9, max_iter=60, dtau0=1.0, newton_
         ratio = rn / max(r, 1e-300)
         if pseudo:
             dtau *= min(20.0, max(1.0 / ratio, 1.5)) if ratio < 2.0 else 0.7
-        chord = (not pseudo) and lam == 1.0 and (ratio <= chord_ratio or (chord and ratio <= 0.3))
         x, R, r = xn, Rn, rn
-        if not chord:
-            _, J = system.evaluate(x, voltage)
+        _, J = system.evaluate(x, voltage)
+    info.factorisations += lin.factorisations - f0
+    info.linear_time += lin.factor_time - tf0
+    info.krylov_iterations += lin.krylov_iterations - k0
     info.wall_time += time.perf_counter() - t0
     if r <= tol:
         return x, info
     raise ConvergenceError(f"{what} at {voltage / 1e3:.4g} kV", info.residuals, tol, state=x)
+
+
+def voltage_tangent(system, x, voltage, linear, rtol=1e-6):
+    """dx/dV [unknown per V] of the steady branch through ``x`` at ``voltage``: J t = −∂R/∂V.
+
+    ∂R/∂V by a forward difference (R is linear in V through the electrode potentials and the
+    injection law); the solve reuses ``linear``'s factors (a ``ReusedFactorisation``)."""
+    R0, J = system.evaluate(x, voltage)
+    dV = 1e-6 * abs(voltage) if voltage else 1e-3
+    R1, _ = system.evaluate(x, voltage + dV, jacobian=False)
+    scales = system.scales(voltage)
+    return linear.solve(J, -(R1 - R0) / dV, 1.0 / scales, system.unknown_scales(voltage, x), rtol=rtol)
 
 
 def block_norms(system, R, scales) -> dict:

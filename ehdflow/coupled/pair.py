@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ehdflow.coupled.energy import power_balance
-from ehdflow.coupled.newton import CoupledInfo, newton_steady
+from ehdflow.coupled.newton import CoupledInfo, newton_steady, scaled_norm, voltage_tangent
 from ehdflow.coupled.stability import leading_eigenvalues
 from ehdflow.coupled.system import CoupledSystem
 from ehdflow.coupled.transient import time_average
@@ -42,6 +42,7 @@ from ehdflow.errors import ConvergenceError
 BRANCHES = ("free", "loaded", "blocked")   # n = 3 (the states before the characteristic had more points)
 RAMP_START_V = 250.0   # a cold start below this voltage is direct; above, a ramp from it
 RAMP_FACTOR = 1.6
+PREDICTOR_RESIDUAL = 10.0  # a continuation step whose predictor's scaled residual exceeds this is halved first
 MATCHED = "loaded"    # the branch at Q = Q0/2
 Q_CONTINUATION = False  # True: prescribed-flow states start from their neighbour in Q at every voltage, not only the
 #                        first (measured on the coarse 1.2 mm pair at 1-3 kV: no fewer Newton steps overall)
@@ -144,11 +145,24 @@ class CoupledPair:
         return sysm.pack(electric.state["x"])
 
     def _predict(self, branch, voltage):
-        """Secant predictor from the branch's last two solutions (one: the potential scaled by V)."""
+        """Tangent predictor x₁ + (dx/dV) ΔV from the branch's last solution (Euler–Newton), when
+        its factors are at hand; else the secant from the last two (one: the potential scaled by V)."""
         mem = self._mem(branch)
         if not mem:
             return None
         ch = self.system.charge
+        lin = getattr(self.system, "linear_cache", {}).get(self._what(branch))
+        if lin is not None and lin.lu is not None and mem[-1][0] != voltage:
+            V1, x1 = mem[-1]
+            sysm = self.system
+            sysm.set_closure(*self._target(branch, V1))
+            try:
+                x = x1 + voltage_tangent(sysm, x1, V1, lin) * (voltage - V1)
+            except (RuntimeError, ValueError):
+                x = None
+            if x is not None and np.all(np.isfinite(x)):
+                x[ch.n:ch.nvar] = np.maximum(x[ch.n:ch.nvar], 0.0)
+                return x
         if len(mem) == 1 or mem[-1][0] == mem[-2][0]:
             V1, x1 = mem[-1]
             x = x1.copy()
@@ -178,7 +192,11 @@ class CoupledPair:
         if dtau0 is None:
             dtau0 = 1.0 if self._mem(branch) else 0.01
         return newton_steady(sysm, voltage, x0, tol=self.tol, max_iter=self.max_iter, solver=self.solver,
-                             what=f"coupled Newton ({branch} state)", info=info, start=start, dtau0=dtau0)
+                             what=self._what(branch), info=info, start=start, dtau0=dtau0)
+
+    @staticmethod
+    def _what(branch):
+        return f"coupled Newton ({branch} state)"
 
     def steady(self, branch, voltage):
         """Steady state of ``branch`` at ``voltage`` [V] by continuation; returns (x, info)."""
@@ -217,11 +235,22 @@ class CoupledPair:
         mem = self._mem("free")
         return mem[-1][1] if mem else None
 
+    def _predictor_residual(self, branch, voltage, x0):
+        sysm = self.system
+        sysm.set_closure(*self._target(branch, voltage))
+        R, _ = sysm.evaluate(sysm.project_closure(x0), voltage, jacobian=False)
+        return scaled_norm(R, sysm.scales(voltage))
+
     def _step(self, branch, voltage, info, depth=0):
         self._configure(voltage)
         x0 = self._predict(branch, voltage)
-        try:
-            x, info = self._newton(branch, voltage, x0, info)
+        last_V = self._mem(branch)[-1][0]
+        if depth < 4 and abs(voltage - last_V) > 1e-3 * abs(voltage) \
+                and not self._predictor_residual(branch, voltage, x0) <= PREDICTOR_RESIDUAL:
+            self._step(branch, 0.5 * (last_V + voltage), info, depth + 1)   # too far for the predictor
+            x0 = self._predict(branch, voltage)
+        try:          # plain Newton from the tangent predictor; it falls back to pseudo-time if it stalls
+            x, info = self._newton(branch, voltage, x0, info, start="newton")
         except ConvergenceError:
             last_V = self._mem(branch)[-1][0]
             if depth >= 4 or abs(voltage - last_V) < 1e-3 * abs(voltage):

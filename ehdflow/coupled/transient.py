@@ -1,9 +1,11 @@
 """Time-accurate BDF2 on the monolithic system, and time averages of an unsteady pump state.
 
 Each step solves  M (3xⁿ⁺¹ − 4xⁿ + xⁿ⁻¹)/(2Δt) + R(xⁿ⁺¹) = 0  (the first step
-is backward Euler) by Newton's method; the LU factors of J + (3/2Δt) M are
-kept across iterations and steps while each iteration still contracts the
-residual by ``chord_ratio`` (chord Newton), and refreshed otherwise. The
+is backward Euler) by Newton's method on the exact Jacobian J + (3/2Δt) M,
+each linear system solved by GMRES preconditioned with LU factors kept
+across iterations and steps (``linear.ReusedFactorisation``), refactorised
+only when GMRES stalls. A step whose Newton iteration does not converge is
+halved (up to six times). The
 algebraic rows (Poisson, continuity, the closure) hold at every instant, so a
 blocked cell (closure Q = 0) carries no net flow at any time.
 
@@ -23,7 +25,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy import stats
 
-from ehdflow.coupled.linear import factorize
+from ehdflow.coupled.linear import ReusedFactorisation
 from ehdflow.coupled.newton import scaled_norm
 from ehdflow.errors import ConvergenceError
 
@@ -39,21 +41,23 @@ class TimeHistory:
     wall_time: float = 0.0
 
 
-def bdf2(system, voltage, x0, dt, n_steps, observe, x_prev=None, tol=1e-8, max_iter=12, chord_ratio=0.3,
-         solver="superlu", history=None, depth=0):
+def bdf2(system, voltage, x0, dt, n_steps, observe, x_prev=None, tol=1e-8, max_iter=12, solver="superlu",
+         history=None, depth=0, linear=None):
     """``n_steps`` BDF2 steps of size ``dt`` [s] from ``x0`` (and ``x_prev`` one step earlier, else BDF1 first).
 
-    ``observe(x) -> float`` is recorded after every step. Returns (x, x_prev, TimeHistory).
+    ``observe(x) -> float`` is recorded after every step. ``linear``: a ``ReusedFactorisation`` kept
+    across steps (and calls). Returns (x, x_prev, TimeHistory).
     """
     t0 = time.perf_counter()
     hist = TimeHistory() if history is None else history
+    lin = ReusedFactorisation(solver) if linear is None else linear
+    f0 = lin.factorisations
     mass = system.mass()
     scales = system.scales(voltage)
     ch = system.charge
     n, ne = ch.n, system.ne
     x_old, x = (None if x_prev is None else np.array(x_prev, float)), np.array(x0, float)
     t_start = hist.times[-1] if hist.times else 0.0
-    lu, lu_coef = None, None
     for step in range(1, n_steps + 1):
         if x_old is None:
             coef, rhs_mass = 1.0 / dt, mass * x / dt
@@ -62,28 +66,18 @@ def bdf2(system, voltage, x0, dt, n_steps, observe, x_prev=None, tol=1e-8, max_i
             coef, rhs_mass = 1.5 / dt, mass * (2.0 * x - 0.5 * x_old) / dt
             xn = 2.0 * x - x_old                      # linear extrapolation as the predictor
         xn[n:ne] = np.maximum(xn[n:ne], 0.0)
-        r_prev = None
         for it in range(1, max_iter + 1):
-            R, J = system.evaluate(xn, voltage, jacobian=lu is None or lu_coef != coef)
+            R, J = system.evaluate(xn, voltage)
             R = R + coef * mass * xn - rhs_mass
             r = scaled_norm(R, scales)
             if r <= tol:
                 break
-            if lu is None or lu_coef != coef or (r_prev is not None and r > chord_ratio * r_prev):
-                if J is None:
-                    _, J = system.evaluate(xn, voltage)
-                lu = factorize((J + sp.diags(coef * mass)).tocsc(), solver, 1.0 / scales,
-                               system.unknown_scales(voltage, xn))
-                lu_coef = coef
-                hist.factorisations += 1
-            xn = xn + lu.solve(-R)
-            r_prev = r
+            xn = xn + lin.solve((J + sp.diags(coef * mass)).tocsc(), -R, 1.0 / scales,
+                                system.unknown_scales(voltage, xn), rtol=max(min(1e-1, r), 0.3 * tol / r))
         else:
             if depth < 6:                       # halve the step: two half steps from x, then continue
-                xn, _, sub = bdf2(system, voltage, x, dt / 2, 2, lambda y: 0.0, tol=tol, max_iter=max_iter,
-                                  chord_ratio=chord_ratio, solver=solver, depth=depth + 1)
-                hist.factorisations += sub.factorisations
-                lu = None
+                xn, _, _ = bdf2(system, voltage, x, dt / 2, 2, lambda y: 0.0, tol=tol, max_iter=max_iter,
+                                solver=solver, depth=depth + 1, linear=lin)
             else:
                 raise ConvergenceError(f"BDF2 step {step} (t = {t_start + step * dt:.4g} s) at "
                                        f"{voltage / 1e3:.4g} kV, after halving the time step six times",
@@ -92,6 +86,8 @@ def bdf2(system, voltage, x0, dt, n_steps, observe, x_prev=None, tol=1e-8, max_i
         hist.times.append(t_start + step * dt)
         hist.values.append(float(observe(x)))
         hist.iterations.append(it)
+    if depth == 0:
+        hist.factorisations += lin.factorisations - f0
     hist.wall_time += time.perf_counter() - t0
     return x, x_old, hist
 
@@ -130,10 +126,12 @@ def time_average(system, voltage, x0, observe, dt, window, burn_in=2, min_window
     steps = max(2, int(round(window / dt)))
     t_max = (burn_in + 40) * window if t_max is None else t_max
     x, x_prev, hist = np.array(x0, float), None, TimeHistory()
+    lin = ReusedFactorisation(solver)
     means, rms_acc = [], []
     k = 0
     while True:
-        x, x_prev, hist = bdf2(system, voltage, x, dt, steps, observe, x_prev=x_prev, solver=solver, history=hist)
+        x, x_prev, hist = bdf2(system, voltage, x, dt, steps, observe, x_prev=x_prev, solver=solver, history=hist,
+                                linear=lin)
         k += 1
         if k <= burn_in:
             continue
