@@ -29,7 +29,8 @@ def _limiter(a, b, e4):
 @njit(cache=True)
 def _one_sided(q, s, d):
     if q <= 0.0:
-        return q, 1.0, 0.0
+        sg = 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)
+        return q * (1.0 + sg), 1.0 + sg, 0.0
     den = q + d * abs(s)
     return q + d * s * q / den, 1.0 + d * s * d * abs(s) / (den * den), d * q * q / (den * den)
 

@@ -67,7 +67,8 @@ def limiter(a, b, e4=0.0):
 
 
 def one_sided(q, s, d):
-    """q + d s q/(q + d|s|) and its derivatives in q and s (q ≤ 0: q itself, first order).
+    """q + d s q/(q + d|s|) and its derivatives in q and s; for q ≤ 0 its linear extension q (1 + sign s),
+    whose derivative is the limit from q > 0 (a density clipped at 0 sits exactly there).
 
     >>> v, vq, vs = one_sided(np.array([1.0, 1.0, 0.0]), np.array([-1e6, 2.0, 5.0]), np.array([0.5, 0.5, 0.5]))
     >>> bool(v[0] > 0), float(v[1]), float(v[2])    # a steep drop stays positive; q = 0 stays 0
@@ -77,8 +78,8 @@ def one_sided(q, s, d):
     s = np.asarray(s, dtype=float)
     on = q > 0.0
     den = np.where(on, q + d * np.abs(s), 1.0)
-    val = np.where(on, q + d * s * q / den, q)
-    vq = np.where(on, 1.0 + d * s * d * np.abs(s) / (den * den), 1.0)
+    val = np.where(on, q + d * s * q / den, q * (1.0 + np.sign(s)))
+    vq = np.where(on, 1.0 + d * s * d * np.abs(s) / (den * den), 1.0 + np.sign(s))
     vs = np.where(on, d * q * q / (den * den), 0.0)
     return val, vq, vs
 
