@@ -23,7 +23,6 @@ preconditioned GMRES iterations (``benchmarks/bench_coupled.py``).
 from __future__ import annotations
 
 import importlib.util
-
 import time
 
 import numpy as np

@@ -54,8 +54,8 @@ def newton_steady(system, voltage, x0, tol=1e-9, max_iter=60, dtau0=1.0, newton_
     system is solved by ``linear`` (a ``ReusedFactorisation``; by default the one the system keeps
     under the name ``what``, so a continuation reuses the last voltage's factors): GMRES
     preconditioned by an earlier step's LU factors, to the forcing tolerance η = min(0.1, r) of
-    the current scaled residual r (so Newton stays quadratic; no tighter than needed to reach ``tol``), and a new factorisation only when
-    that fails.
+    the current scaled residual r (so Newton stays quadratic), but no tighter than ``tol`` needs,
+    and a new factorisation only when that fails.
     """
     t0 = time.perf_counter()
     info = CoupledInfo() if info is None else info
