@@ -3,8 +3,9 @@
 Runs in one process, side by side, on the shipped 1.2 mm pair grid (``--coarse``:
 h_min 0.05 mm, h_max 0.4 mm) and prints medians and ratios:
 
-- a steady coupled state from a continuation start (the state at V − ΔV),
-  Newton iterations and factorisations;
+- a steady coupled state from a continuation start (the state at 0.9 V and
+  its LU factors): GMRES on the reused factors against a new LU every step,
+  with Newton steps, factorisations and GMRES iterations;
 - the Picard path (alternating charge and flow solves, relaxation 0.5) at the
   same settings, which on HFE-7300 usually does not converge: its time to
   ``flow.max_coupling`` iterations is reported with its last change;
@@ -25,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from ehdflow.config.case import load_case
-from ehdflow.coupled.linear import factorize, pardiso_available
+from ehdflow.coupled.linear import ReusedFactorisation, factorize, pardiso_available
 from ehdflow.coupled.pair import CoupledPair
 from ehdflow.coupled.stability import leading_eigenvalues
 from ehdflow.coupled.transient import bdf2
@@ -64,15 +65,25 @@ def main(argv=None):
     for branch in ("free", "blocked"):
         pair.steady(branch, 0.9 * V)
     memory = {b: list(m) for b, m in pair.memory.items()}
+    what = pair._what("free")
+    factors = pair.system.linear_cache[what].lu          # the LU of the last Newton step at 0.9 V
 
-    def steady_point():
+    def steady_point(max_krylov):
         pair.memory = {b: list(m) for b, m in memory.items()}
+        lin = pair.system.linear_cache[what] = ReusedFactorisation("superlu", max_krylov=max_krylov)
+        lin.lu = factors
         x, info = pair.steady("free", V)
-        return info
+        return info, lin
 
-    t_newton, info = _median(steady_point, a.repeat)
-    print(f"monolithic steady free state from a 0.9 V start: {t_newton:.2f} s, {info.iterations} iterations, "
-          f"{info.factorisations} factorisations ({info.linear_time:.2f} s in LU)")
+    results = {}
+    for label, mk in (("GMRES on reused LU factors", ReusedFactorisation().max_krylov), ("a new LU every step", 0)):
+        t, (info, lin) = _median(lambda mk=mk: steady_point(mk), a.repeat)
+        results[label] = t
+        print(f"monolithic steady free state from a 0.9 V start, {label}: {t:.2f} s, {info.iterations} Newton "
+              f"steps, {lin.factorisations} factorisations ({lin.factor_time:.2f} s), "
+              f"{lin.krylov_iterations} GMRES iterations")
+    t_newton = results["GMRES on reused LU factors"]
+    print(f"ratio new-LU-every-step / reused factors: {results['a new LU every step'] / t_newton:.2f}")
 
     cp = load_case(CASE, [*over, "flow.coupling='picard'", f"flow.max_coupling={a.picard_iterations}"])
 

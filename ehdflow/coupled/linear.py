@@ -125,7 +125,7 @@ class ReusedFactorisation:
         ``reuse=False``: a new LU at once)."""
         self.solves += 1
         b = np.asarray(b, float)
-        if reuse and self.lu is not None and self.lu.r.size == b.size:
+        if reuse and self.max_krylov > 0 and self.lu is not None and self.lu.r.size == b.size:
             x = self._krylov(A, b, rtol)
             if x is not None:
                 return x
