@@ -32,16 +32,18 @@ class ConvergenceError(EhdflowError, RuntimeError):
     """An iterative solver did not reach its tolerance.
 
     ``history`` is the residual history, ``state`` the last iterate (or any
-    object describing the state reached), so nothing is silently returned.
+    object describing the state reached), so nothing is silently returned;
+    ``hint`` says what to try.
     """
 
-    def __init__(self, solver: str, history, tol: float, state=None):
+    def __init__(self, solver: str, history, tol: float, state=None, hint: str | None = None):
         self.solver, self.history, self.tol, self.state = solver, list(history), tol, state
+        self.hint = hint
         last = self.history[-1] if self.history else float("nan")
         super().__init__(
             f"{solver} did not converge: residual {last:.3e} after "
             f"{len(self.history)} iterations (tolerance {tol:.1e}); "
-            f"residual history (first/last 5): {self._summary()}"
+            f"residual history (first/last 5): {self._summary()}" + (f"; try: {hint}" if hint else "")
         )
 
     def _summary(self) -> str:

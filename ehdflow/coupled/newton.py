@@ -44,6 +44,10 @@ def scaled_norm(R, scales) -> float:
     return float(np.max(np.abs(R / scales)))
 
 
+NEWTON_HINT = ("a smaller [pump] voltage_step_kV (shorter continuation steps), a larger [solver] max_nonlinear, "
+               "or a finer grid ([grid] h_min_mm, h_max_mm) if the cell Péclet number is large")
+
+
 def newton_steady(system, voltage, x0, tol=1e-9, max_iter=60, dtau0=1.0, newton_switch=1e-4,
                   growth_limit=10.0, solver="auto", what="coupled Newton", info=None, debug=False,
                   start="pseudo", linear=None):
@@ -136,7 +140,7 @@ def newton_steady(system, voltage, x0, tol=1e-9, max_iter=60, dtau0=1.0, newton_
     info.wall_time += time.perf_counter() - t0
     if r <= tol:
         return x, info
-    raise ConvergenceError(f"{what} at {voltage / 1e3:.4g} kV", info.residuals, tol, state=x)
+    raise ConvergenceError(f"{what} at {voltage / 1e3:.4g} kV", info.residuals, tol, state=x, hint=NEWTON_HINT)
 
 
 def voltage_tangent(system, x, voltage, linear, rtol=1e-6):

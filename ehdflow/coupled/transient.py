@@ -81,7 +81,8 @@ def bdf2(system, voltage, x0, dt, n_steps, observe, x_prev=None, tol=1e-8, max_i
             else:
                 raise ConvergenceError(f"BDF2 step {step} (t = {t_start + step * dt:.4g} s) at "
                                        f"{voltage / 1e3:.4g} kV, after halving the time step six times",
-                                       [r], tol, state=x)
+                                       [r], tol, state=x,
+                                       hint="a finer grid ([grid] h_min_mm, h_max_mm), or a lower voltage")
         x_old, x = x, xn
         hist.times.append(t_start + step * dt)
         hist.values.append(float(observe(x)))
