@@ -41,6 +41,7 @@ nav:
   - Verification: verification.md
   - "Benchmark: electroconvection threshold": electroconvection.md
   - Space charge: space_charge.md
+  - Charge transport schemes: charge_transport.md
   - Flow: flow.md
   - "Coupled solve: Newton, stability, time averages": coupled.md
   - Pump curves: pump_curves.md
