@@ -252,3 +252,33 @@ def test_time_average_of_a_perturbed_stable_state_returns_its_steady_value(point
     assert avg.mean == pytest.approx(st.pressure_rise, rel=1e-3)
     assert avg.ci95 < 0.02 * abs(avg.mean)
     assert abs(cs.flow_rate(x)) < 1e-9 * abs(states["free"].flow_rate)   # blocked at every instant
+
+
+def test_unsteady_energy_identity_is_the_stored_energy_rate(point):
+    """Off a steady state, V·I − (P_ohm + P_conv + P_diff) is exactly Σ_k s_k Σ_i φ_i |Ω_i| ∂q_k/∂t
+    (the discrete rate of change of the stored electric energy), with ∂q/∂t the backward-Euler
+    difference of one time step; so its time average over a window is ΔW/T and vanishes for long
+    windows (``energy.averaged_power_balance``)."""
+    from ehdflow.coupled.energy import averaged_power_balance, power_balance
+
+    _, _, pair, states = point
+    cs = pair.system
+    cs.set_closure("gradient", 0.0)
+    V = 1000.0
+    ch = cs.charge
+    n = ch.n
+    rng = np.random.default_rng(0)
+    x0 = states["free"].x.copy()
+    x0[n:cs.ne] *= 1 + 0.2 * rng.random(cs.ne - n) * np.tile(ch.free, len(ch.species))
+    for dt in (ch.transit_time(V) / 10, ch.transit_time(V) / 100):
+        xn, _, _ = bdf2(cs, V, x0, dt, 1, lambda y: 0.0, solver="superlu", tol=1e-12)
+        pw = power_balance(cs, xn, V)
+        gap = pw["electric_power_W_m"] - (pw["ohmic_power_W_m"] + pw["convective_power_W_m"]
+                                          + pw["diffusive_power_W_m"])
+        stored = sum(spc.sign * np.sum(np.where(ch.free, xn[:n] * ch.area * (xn[(k + 1) * n:(k + 2) * n]
+                                                                            - x0[(k + 1) * n:(k + 2) * n]) / dt, 0))
+                     for k, spc in enumerate(ch.species))
+        assert abs(gap) > 1e-2 * pw["electric_power_W_m"]          # the state is far from steady
+        assert gap == pytest.approx(stored, rel=1e-7)
+        assert averaged_power_balance(pw)["energy_identity_residual"] == pytest.approx(
+            abs(gap) / max(abs(pw["electric_power_W_m"]), abs(pw["ohmic_power_W_m"])), rel=1e-12)

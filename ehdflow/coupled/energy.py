@@ -53,3 +53,17 @@ def power_balance(system, x, voltage: float) -> dict:
     return {"electric_power_W_m": p_el, "emitter_current_A_m": i_emitter, "ohmic_power_W_m": p_ohm,
             "convective_power_W_m": p_conv, "diffusive_power_W_m": p_diff, "coulomb_work_W_m": work,
             "energy_identity_residual": abs(p_el - total) / scale}
+
+
+def averaged_power_balance(mean_terms: dict) -> dict:
+    """The power balance of time-averaged terms (``power_balance`` entries averaged over a window).
+
+    In an unsteady state V·I and the three parts differ at each instant by the rate of change of
+    the stored electric energy; over a long window that averages out, so the identity of the
+    means closes to O(ΔW/T)."""
+    out = dict(mean_terms)
+    total = out["ohmic_power_W_m"] + out["convective_power_W_m"] + out["diffusive_power_W_m"]
+    p_el = out["electric_power_W_m"]
+    scale = max(abs(p_el), abs(out["ohmic_power_W_m"]), 1e-300)
+    out["energy_identity_residual"] = abs(p_el - total) / scale
+    return out

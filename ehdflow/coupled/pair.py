@@ -31,7 +31,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ehdflow.coupled.energy import power_balance
+from ehdflow.coupled.energy import averaged_power_balance, power_balance
+from ehdflow.coupled.linear import ReusedFactorisation
 from ehdflow.coupled.newton import CoupledInfo, newton_steady, scaled_norm, voltage_tangent
 from ehdflow.coupled.stability import leading_eigenvalues
 from ehdflow.coupled.system import CoupledSystem
@@ -145,17 +146,21 @@ class CoupledPair:
         return sysm.pack(electric.state["x"])
 
     def _predict(self, branch, voltage):
-        """Tangent predictor x₁ + (dx/dV) ΔV from the branch's last solution (Euler–Newton), when
-        its factors are at hand; else the secant from the last two (one: the potential scaled by V)."""
+        """Tangent predictor x₁ + (dx/dV) ΔV from the branch's last solution (Euler–Newton); if that
+        solve fails, the secant from the last two (one: the potential scaled by V)."""
         mem = self._mem(branch)
         if not mem:
             return None
         ch = self.system.charge
-        lin = getattr(self.system, "linear_cache", {}).get(self._what(branch))
-        if lin is not None and lin.lu is not None and mem[-1][0] != voltage:
+        if mem[-1][0] != voltage:
             V1, x1 = mem[-1]
             sysm = self.system
             sysm.set_closure(*self._target(branch, V1))
+            # the tangent on fresh factors of J(x₁), which then precondition the Newton steps: the same
+            # arithmetic whether or not the run was resumed from a stored state (factors are not stored)
+            lin = sysm.__dict__.setdefault("linear_cache", {}).setdefault(self._what(branch),
+                                                                          ReusedFactorisation(self.solver))
+            lin.reset()
             try:
                 x = x1 + voltage_tangent(sysm, x1, V1, lin) * (voltage - V1)
             except (RuntimeError, ValueError):
@@ -308,8 +313,11 @@ class CoupledPair:
             dp = 0.0
         if branch == "blocked":
             q = 0.0
+        # a time-averaged state: the balance of the mean power terms over its averaging window
+        power = averaged_power_balance(average.extras) if average is not None and average.extras \
+            else power_balance(sysm, x, voltage)
         return CoupledState(branch, voltage, x, info, q, dp, state, growth, freq, average,
-                            per_pair(self.problem, power_balance(sysm, x, voltage)), notes)
+                            per_pair(self.problem, power), notes)
 
     def _average(self, branch, voltage, x, vec, freq):
         sysm = self.system
@@ -325,7 +333,7 @@ class CoupledPair:
         window = max(2.0 * period, 4.0 * tt)
         dt = min(period / 25.0, tt / 4.0)
         avg, xe, _ = time_average(sysm, voltage, x0, self.observe(branch), dt, window, rel_ci=self.rel_ci,
-                                  solver="superlu", log=self.log)
+                                  solver="superlu", log=self.log, extras=lambda y: power_balance(sysm, y, voltage))
         return avg, xe
 
     def point(self, voltage):

@@ -106,6 +106,8 @@ class TimeAverage:
     converged: bool
     steps: int
     factorisations: int
+    #: means over the same windows of each entry of ``time_average``'s ``extras(x)`` (e.g. the power terms)
+    extras: dict = field(default_factory=dict)
 
     def as_dict(self, name: str) -> dict:
         return {f"{name}_mean": self.mean, f"{name}_rms": self.rms, f"{name}_ci95": self.ci95,
@@ -122,9 +124,20 @@ def batch_interval(window_means) -> float:
 
 
 def time_average(system, voltage, x0, observe, dt, window, burn_in=2, min_windows=4, rel_ci=0.02, t_max=None,
-                 solver="superlu", log=None):
-    """Integrate from ``x0`` and average ``observe`` over whole windows of length ``window`` [s]."""
+                 solver="superlu", log=None, extras=None):
+    """Integrate from ``x0`` and average ``observe`` over whole windows of length ``window`` [s].
+
+    ``extras(x) -> dict`` of floats, if given, is evaluated after every step and averaged over the
+    same windows (``TimeAverage.extras``)."""
     steps = max(2, int(round(window / dt)))
+    samples = []
+    if extras is not None:
+        inner = observe
+
+        def observe(y):
+            samples.append(extras(y))
+            return inner(y)
+
     t_max = (burn_in + 40) * window if t_max is None else t_max
     x, x_prev, hist = np.array(x0, float), None, TimeHistory()
     lin = ReusedFactorisation(solver)
@@ -146,5 +159,7 @@ def time_average(system, voltage, x0, observe, dt, window, burn_in=2, min_window
         done = len(means) >= min_windows and ci <= rel_ci * abs(mean)
         if done or hist.times[-1] >= t_max:
             allv = np.concatenate(rms_acc)
+            kept = samples[-len(means) * steps:] if samples else []
+            ext = {k: float(np.mean([d[k] for d in kept])) for k in kept[0]} if kept else {}
             return TimeAverage(mean, float(np.std(allv)), ci, hist.times[-1] - len(means) * window, hist.times[-1],
-                               len(means), bool(done), len(hist.times), hist.factorisations), x, hist
+                               len(means), bool(done), len(hist.times), hist.factorisations, ext), x, hist
