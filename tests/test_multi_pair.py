@@ -18,7 +18,7 @@ from ehdflow.coupled.pair import CoupledPair
 from ehdflow.domain.problem import build_problem
 from ehdflow.electric.registry import get_model
 from ehdflow.errors import CaseError
-from ehdflow.pump.multipair import compare_pair_cells, compare_points, with_pairs_per_cell
+from ehdflow.pump.multipair import compare_pair_cells, compare_points, pair_asymmetry, with_pairs_per_cell
 from ehdflow.pump.pair import pair_pump_point
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -68,6 +68,30 @@ def test_one_way_stokes_two_pair_cell_equals_one_pair():
                 "efficiency_matched"):
         assert cmp.differences[key] <= TOL_STOKES, (key, cmp.report())
     assert "largest relative difference" in cmp.report()
+    assert cmp.asymmetry["free"] <= 1e-12 and cmp.asymmetry["blocked"] <= 1e-12
+    assert "equal" in cmp.verdict
+
+
+def test_pair_asymmetry_and_verdicts():
+    """A field repeating every pair has asymmetry 0; the verdict separates a second steady solution from a
+    state that does not repeat every pair."""
+    from types import SimpleNamespace
+
+    rng = np.random.default_rng(2)
+    u = rng.standard_normal((12, 5))
+    assert pair_asymmetry(np.vstack([u, u, u, u[:1]]), 3) == 0.0
+    assert pair_asymmetry(np.vstack([u, 1.1 * u]), 2) == pytest.approx(0.1 / 1.1, rel=1e-12)
+
+    def point(dp, field, state="steady_stable"):
+        sol = SimpleNamespace(u_faces=field)
+        return SimpleNamespace(scalars={"blocked_pressure_rise_Pa": dp, "free_flow_rate_m2_s": 1.0,
+                                        "flow_state": state},
+                               characteristic=SimpleNamespace(free_flow=sol, blocked_flow=sol))
+    tiled = np.vstack([u, u, u[:1]])
+    assert "equal" in compare_points(point(1.0, u), point(1.0, tiled), 1e3, 2).verdict
+    assert "several solutions" in compare_points(point(1.0, u), point(1.01, tiled), 1e3, 2).verdict
+    assert "does not repeat" in compare_points(point(1.0, u), point(1.01, np.vstack([u, -u])), 1e3, 2).verdict
+    assert "time-averaged" in compare_points(point(1.0, u, "time_averaged"), point(1.01, tiled), 1e3, 2).verdict
 
 
 def test_the_check_sees_a_difference():
@@ -109,3 +133,4 @@ def test_two_way_pump_point_report_two_pairs():
     cmp = compare_pair_cells(_case(), 1000.0, 2)
     assert cmp.steady_both
     assert cmp.max_difference <= TOL_COUPLED, cmp.report()
+    assert max(cmp.asymmetry.values()) <= TOL_COUPLED
