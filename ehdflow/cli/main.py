@@ -65,10 +65,26 @@ def _cmd_reference(args) -> int:
     return 0
 
 
+#: the defaults of ``reproduce --identify-samples``, full and --quick (= ehdflow.jobs.reproduce.IDENTIFY_SAMPLES and
+#: QUICK_IDENTIFY_SAMPLES, kept here so the parser does not import the job; tests/test_reproduce_claims.py checks)
+REPRODUCE_IDENTIFY_SAMPLES = (16, 4)
+
+
+def _identify_samples(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        n = -1
+    if not 0 <= n <= 100000:
+        raise argparse.ArgumentTypeError(f"{text!r}: an integer in [0, 100000]")
+    return n
+
+
 def _cmd_reproduce(args) -> int:
     from ehdflow.jobs.reproduce import reproduce
 
-    reproduce(args.out, quick=args.quick, workers=args.workers, log=say(args), progress=not args.quiet)
+    reproduce(args.out, quick=args.quick, workers=args.workers, log=say(args), progress=not args.quiet,
+              identify_samples=args.identify_samples)
     return 0
 
 
@@ -95,7 +111,12 @@ def build_parser() -> argparse.ArgumentParser:
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     q.add_argument("--out", required=True, help="output directory")
     q.add_argument("--quick", action="store_true", help="coarse sweep and short simulations (< 2 min)")
-    q.add_argument("--workers", type=workers_count, default=None, help="local worker processes for the pump curves")
+    q.add_argument("--workers", type=workers_count, default=None,
+                   help="local worker processes for the pump curves and the claims search")
+    q.add_argument("--identify-samples", type=_identify_samples, default=None, metavar="N",
+                   help="samples of the robot-claims feasibility search (ring identify) inside reproduce; 0 skips "
+                        f"the search (default: {REPRODUCE_IDENTIFY_SAMPLES[0]}, with --quick "
+                        f"{REPRODUCE_IDENTIFY_SAMPLES[1]})")
     add_quiet_option(q)
     add_figure_option(q)
     q.set_defaults(func=_cmd_reproduce)

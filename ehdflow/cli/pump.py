@@ -67,7 +67,8 @@ def _cmd_calibrate(args) -> int:
     from ehdflow.jobs.calibrate import calibrate_curve
 
     out = say(args)
-    cal = calibrate_curve(args.simulated, args.measured, args.out, args.mode)
+    cal = calibrate_curve(args.simulated, args.measured, args.out, args.mode, against=args.against,
+                          pressure_at=args.pressure_at)
     out(f"C_p = {cal.Cp.value:.4g} ({cal.Cp.interval_text})")
     out(f"C_q = {cal.Cq.value:.4g} ({cal.Cq.interval_text})")
     out(f"factor mode: {args.mode} (pump value = simulated {'/' if args.mode == 'divide' else '*'} C); "
@@ -90,6 +91,12 @@ def add_pump_parsers(sub) -> None:
     c.add_argument("simulated", help="an ehdflow pump_curve.csv")
     c.add_argument("--measured", required=True, help="CSV with voltage_kV, pressure_Pa, flow_rate_mL_min")
     c.add_argument("--mode", choices=("divide", "multiply"), default="divide")
+    c.add_argument("--against", choices=("auto", "operating", "free"), default="auto",
+                   help="compare the measured flow with the operating point on the curve's [load] ('auto': "
+                        "where the CSV has operating_* columns) or with the free flow Q0 (default: auto)")
+    c.add_argument("--pressure-at", choices=("blocked", "operating"), default="blocked",
+                   help="compare the measured pressure with the blocked pressure rise or the pressure at the "
+                        "operating point (default: blocked)")
     c.add_argument("--out", required=True,
                    help="output directory for calibration.json, calibrated_pump_curve.csv, calibration.png")
     add_quiet_option(c)

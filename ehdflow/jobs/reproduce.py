@@ -1,19 +1,31 @@
 """`ehdflow reproduce`: redo the seed paper end to end and compare number by number.
 
-1. pump curves of the gap family 0.3–1.2 mm (the 1.2 mm one is the paper's pump);
-2. C_p, C_q calibrated against eqs. 8–9; the calibrated curve refitted as aV² + bV;
+1. pump curves of the gap family 0.3–1.2 mm (the 1.2 mm one is the paper's pump),
+   each on the stated load: the paper's test loop of ``LOAD_CASE``;
+2. C_p, C_q calibrated against eqs. 8–9 at the operating point on that load
+   (C_q against the operating flow, C_p against the blocked pressure), with
+   their 95 % intervals (least-squares standard error) and per-voltage
+   ranges (ehdflow.pump.calibrate); the calibrated curve refitted as aV² + bV;
 3. breakdown law, margins and the recommended gap at 10 kV (Fig. 6);
 4. the ring model driven by ehdflow's calibrated pump curve: fill optimum
    (Fig. 7), duty sweep (Fig. 9a), time response (Fig. 9c), sway (Fig. 9b);
-5. ``report.md`` and ``report.html`` with every figure and the table
-   "paper value | ehdflow value | difference | comment".
-``--quick`` uses fewer voltages, duties and shorter simulations (< 2 min).
+5. the robot claims (``IDENTIFY_SPEC``): each claim evaluated on that robot
+   (the model's value, met or not) and its feasibility over the sampled
+   unknowns from ``ring identify`` with ``identify_samples`` samples
+   (default ``IDENTIFY_SAMPLES``, ``QUICK_IDENTIFY_SAMPLES`` with ``--quick``;
+   0 skips the search);
+6. ``report.md`` and ``report.html`` with every figure, the table
+   "paper value | ehdflow value | difference | comment" and the claims table
+   "claim | paper | model value | model meets it | feasible fraction | verdict".
+``--quick`` uses fewer voltages, duties and shorter simulations.
 """
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import glob
+import json
 import math
 import time
 from pathlib import Path
@@ -22,7 +34,7 @@ import numpy as np
 
 from ehdflow._version import __version__
 from ehdflow.config.case import load_case
-from ehdflow.config.files import shipped
+from ehdflow.config.files import read_toml, shipped
 from ehdflow.config.paper import PAPER_EQ8, PAPER_EQ9
 from ehdflow.config.units import KV, MM
 from ehdflow.io.atomic import write_json_atomic
@@ -49,8 +61,33 @@ QUICK = ["pump.voltage_min_kV=1", "pump.voltage_max_kV=10", "pump.voltage_step_k
          "grid.h_min_mm=0.03", "grid.h_max_mm=0.2"]
 
 
+#: the stated load the pump curves are computed on and calibrated at (the paper's test loop, ASSUMED there)
+LOAD_CASE = "cases/paper_pump_test_loop_load.toml"
+#: the robot claims and unknowns of step 5 (``ehdflow ring identify``'s default file)
+IDENTIFY_SPEC = "cases/ring/identify_paper.toml"
+#: samples of the feasibility search inside reproduce (``--identify-samples``), full and ``--quick`` runs; each
+#: sample is 7 ring simulations of 6 s (about 35 s on one loaded core with the flow-limited pump curve)
+IDENTIFY_SAMPLES = 16
+QUICK_IDENTIFY_SAMPLES = 4
+#: where each claim is stated in the paper
+CLAIM_SOURCES = {"peak": "Fig. 9a", "sway": "Fig. 9b", "steady": "Fig. 9c", "response": "Fig. 9c",
+                 "continuous": "video S3", "fill": "Fig. 7"}
+
+
+def _toml_text(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    return json.dumps(v) if isinstance(v, str) else repr(v)
+
+
+def load_overrides() -> list:
+    """``load.KEY=VALUE`` overrides that put the ``[load]`` of ``LOAD_CASE`` into every gap's case."""
+    raw = read_toml(shipped(LOAD_CASE), "load case").get("load", {})
+    return [f"load.{k}={_toml_text(v)}" for k, v in raw.items()]
+
+
 def _overrides(quick: bool) -> list:
-    return list(QUICK) if quick else []
+    return (list(QUICK) if quick else []) + load_overrides()
 
 
 def _pump_curves(out: Path, quick: bool, workers, log, progress: bool):
@@ -60,7 +97,7 @@ def _pump_curves(out: Path, quick: bool, workers, log, progress: bool):
 
     ov = _overrides(quick)
     paths = sorted(glob.glob(str(shipped("cases/gap_family") / "*.toml")))
-    log(f"[1/4] pump curves of {len(paths)} gaps ({'quick' if quick else 'full'} sweep)")
+    log(f"[1/5] pump curves of {len(paths)} gaps ({'quick' if quick else 'full'} sweep)")
     tasks, res, _ = pump_curves(paths, out / "pump_curves", ov, workers=workers, progress=progress)
     if not res.ok:
         raise EhdflowError("pump curves failed: " + "; ".join(failure_text(f) for f in res.failures.values()))
@@ -71,20 +108,42 @@ def _read_curve(d: Path) -> dict:
     return read_simulated_curve(d / "pump_curve.csv", str(d / "pump_curve.csv"))
 
 
-def _calibrate(out: Path, curve_dir: Path, log):
-    from ehdflow.jobs.calibrate import calibrated_outputs
-    from ehdflow.pump.calibrate import calibrate_factors
+@dataclasses.dataclass(frozen=True)
+class Calibration:
+    """Step 2: the factors at the operating point (``cal``), those against the free flow (``free``, for
+    comparison), what ``cal`` was fitted against, and the aV² + bV fits of the calibrated P and Q."""
 
-    log("[2/4] calibrating C_p, C_q against eqs. 8-9")
+    cal: object       # CalibrationResult
+    free: object      # CalibrationResult against Δp0, Q0
+    fitted_against: str
+    fp: object        # QuadraticFit of the calibrated pressure [Pa]
+    fq: object        # QuadraticFit of the calibrated flow the measurement was compared with [mL/min]
+    table: Path
+
+    def as_dict(self) -> dict:
+        return {**self.cal.as_dict(), "fitted_against": self.fitted_against, "load_case": LOAD_CASE,
+                "against_free_flow": self.free.as_dict()}
+
+
+def _calibrate(out: Path, curve_dir: Path, log) -> Calibration:
+    from ehdflow.jobs.calibrate import apply_factors, calibrated_outputs, fitted_columns
+    from ehdflow.pump.calibrate import calibrate_factors
+    from ehdflow.pump.fit import fit_quadratic
+
+    log("[2/5] calibrating C_p, C_q against eqs. 8-9 at the operating point on the test loop")
     c = _read_curve(curve_dir)
     Vm, Pm, Qm = read_measured_curve(shipped("data/paper_eq8_eq9.csv"), "measured")
     inside = (Vm >= c["voltage_kV"].min() - 1e-9) & (Vm <= c["voltage_kV"].max() + 1e-9)
-    cal = calibrate_factors(c["voltage_kV"], c["pressure_unfactored_Pa"], c["flow_rate_unfactored_mL_min"],
-                            Vm[inside], Pm[inside], Qm[inside], "divide")
-    fp, fq, table = calibrated_outputs(out, c["voltage_kV"], c["pressure_unfactored_Pa"],
-                                       c["flow_rate_unfactored_mL_min"], cal, (Vm, Pm, Qm),
-                                       "paper eqs. 8-9 (sampled)")
-    return cal, fp, fq, table
+    meas = (Vm[inside], Pm[inside], Qm[inside])
+    what, P_fit, Q_fit = fitted_columns(c, "auto", "blocked", str(curve_dir / "pump_curve.csv"))
+    cal = calibrate_factors(c["voltage_kV"], P_fit, Q_fit, *meas, "divide")
+    free = cal if what == "free" else calibrate_factors(c["voltage_kV"], c["pressure_unfactored_Pa"],
+                                                        c["flow_rate_unfactored_mL_min"], *meas, "divide")
+    fp, _, table = calibrated_outputs(out, c["voltage_kV"], c["pressure_unfactored_Pa"],
+                                      c["flow_rate_unfactored_mL_min"], cal, (Vm, Pm, Qm),
+                                      "paper eqs. 8-9 (sampled)", fitted=(P_fit, Q_fit))
+    fq = fit_quadratic(c["voltage_kV"], apply_factors(Q_fit, cal.Cq.value, cal.factor_mode))
+    return Calibration(cal, free, what, fp, fq, table)
 
 
 def _breakdown(out: Path, curves: dict, quick: bool, log, progress=None):
@@ -94,7 +153,7 @@ def _breakdown(out: Path, curves: dict, quick: bool, log, progress=None):
     from ehdflow.config.case import load_case
     from ehdflow.pump.table import load_pump_table
 
-    log("[3/4] breakdown margins and the gap recommendation at 10 kV")
+    log("[3/5] breakdown margins and the gap recommendation at 10 kV")
     cases, pcs = [], {}
     for label, d in curves.items():
         case = load_case(shipped("cases/gap_family") / f"{label}.toml")
@@ -113,7 +172,7 @@ def _ring(out: Path, table: Path, quick: bool, log, step=None):
     from rom.params import load_params
     from rom.studies import duty_sweep, fill_sweep, sway, time_response
 
-    log("[4/4] ring model driven by the calibrated ehdflow pump curve")
+    log("[4/5] ring model driven by the calibrated ehdflow pump curve")
     params = load_params(None, pump_table=table)
     d = out / "ring"
     duties = np.linspace(0.1, 0.9, 9) if quick else None
@@ -125,10 +184,122 @@ def _ring(out: Path, table: Path, quick: bool, log, step=None):
     return ds, tr, sw, fs
 
 
-def _table(cal, fp, fq, study, model, ring) -> list:
-    from ehdflow.breakdown.data import PAPER_FIG6
+def identify_robot(spec, pump_file):
+    """The identify spec with its robot driven by ``pump_file`` (an ehdflow pump curve) instead of eq. 8."""
+    raw = copy.deepcopy(spec.robot_raw)
+    pump = raw.setdefault("pump", {})
+    for k in ("pressure_coefficients_Pa", "flow_coefficients_mL_min", "flow_coefficients_unit", "curve_pairs"):
+        pump.pop(k, None)       # the pairs, pressure and flow come from the file
+    pump.update(source="table", table=str(Path(pump_file).resolve()))
+    return dataclasses.replace(spec, robot_raw=raw)
 
-    ds, tr, sw, fs = ring
+
+def _identify(out: Path, pump_file, samples: int, workers, log, progress: bool):
+    """Step 5: the claims on the robot as it is (``nominal``) and the search over the unknowns (``summary``,
+    None when ``samples`` is 0). Returns (spec, nominal, summary)."""
+    from rom.identify import evaluate, load_spec, run_identify
+
+    spec = identify_robot(load_spec(shipped(IDENTIFY_SPEC)), pump_file)
+    log(f"[5/5] robot claims: the model as it is, then ring identify over {samples} samples")
+    s = spec.search
+    nominal = evaluate(spec.robot_raw, spec.robot_dir, spec.claims, s.duration_s, s.rtol, s.output_rate_Hz,
+                       s.method)
+    summary = None
+    if samples:
+        summary = run_identify(spec, out / "identify", samples=samples, workers=workers, progress=progress)
+    return spec, nominal, summary
+
+
+def claim_statement(name: str, c) -> str:
+    """What the paper claims, from the ``[claims]`` section ``c`` (ehdflow.config.ring.ClaimsSection)."""
+    at = f"{c.voltage_kV:g} kV, {c.frequency_Hz:g} Hz"
+    return {
+        "peak": f"fastest at {100 * c.peak_duty:.0f} ± {100 * c.peak_duty_tolerance:.0f} % duty, at least "
+                f"{100 * c.fall_after_peak_min:.0f} % slower at {100 * c.duty_last:.0f} % ({at})",
+        "sway": f"sways at {100 * c.sway_duty:.0f} % duty, at least {c.sway_min_deg:g} deg peak to peak ({at})",
+        "steady": f"settles at {c.steady_speed_rad_s:g} ± {c.steady_speed_tolerance_rad_s:g} rad/s at "
+                  f"{100 * c.steady_duty:.0f} % ({at})",
+        "response": f"90 % of the steady speed within {c.time_to_90pct_max_s:g} s ({100 * c.steady_duty:.0f} %, "
+                    f"{at})",
+        "continuous": f"rolls on at {c.continuous_voltage_kV:g} kV, {c.frequency_Hz:g} Hz, "
+                      f"{100 * c.continuous_duty:.0f} %",
+        "fill": f"{c.fill_best_mL:g} mL lifts higher than " + " and ".join(f"{v:g}" for v in c.fill_others_mL)
+                + f" mL at {c.fill_voltage_kV:g} kV (static)",
+    }[name]
+
+
+def _value_text(value) -> str:
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, dict):
+        return ", ".join(f"{k} {_value_text(v)}" for k, v in value.items())
+    return _fmt(value)
+
+
+def verdict_text(count: int, valid: int) -> str:
+    """The feasibility verdict of a claim met in ``count`` of ``valid`` sampled robots."""
+    if valid == 0:
+        return "not searched" if count == 0 else "—"
+    if count == 0:
+        return f"not met in any of {valid} samples"
+    return f"feasible: met in {count} of {valid} samples ({100 * count / valid:.0f} %)"
+
+
+def claims_table(claims, nominal: dict, summary: dict | None) -> list:
+    """One row per checked claim: the paper's statement, the model's value and verdict on the robot as it is
+    (``nominal``: rom.identify.evaluate), and the feasible fraction, count and verdict of the search
+    (``summary``: rom.identify.analyse / run_identify; None: not searched), with the claims it conflicts with."""
+    from rom.identify import checked_claims
+
+    rows = []
+    valid = summary["valid_samples"] if summary else 0
+    for name in checked_claims(claims):
+        v = (nominal.get("claims") or {}).get(name, {})
+        count = int(summary["feasible_count"][name]) if summary else 0
+        conflicts = sorted({other + ("" if cf["significant"] else " (too few samples to tell)")
+                            for cf in (summary or {}).get("conflicts", []) if name in cf["claims"]
+                            for other in cf["claims"] if other != name})
+        rows.append({"claim": name, "source": CLAIM_SOURCES.get(name, ""), "paper": claim_statement(name, claims),
+                     "model_value": v.get("value"), "model_meets_claim": bool(v.get("ok", False)),
+                     "model_violation": v.get("violation"),
+                     "feasible_fraction": float(summary["feasible_fraction"][name]) if summary else None,
+                     "feasible_count": count, "valid_samples": valid,
+                     "verdict": verdict_text(count, valid) if summary else "not searched (identify_samples = 0)",
+                     "conflicts_with": conflicts})
+    return rows
+
+
+def _claims_markdown(rows: list, summary: dict | None, nominal: dict, samples: int) -> list:
+    lines = ["", "## Robot claims: the model's value and their feasibility", "",
+             f"Each claim of `{IDENTIFY_SPEC}` is checked on the robot driven by the calibrated ehdflow pump curve "
+             "(the model as it is), then over the unknowns of that file sampled by `ehdflow ring identify` with "
+             f"{samples} samples (`--identify-samples`; `ring identify` with more samples narrows the fractions). "
+             "A claim not met in any sample is infeasible over the sampled ranges only at this sample count.", ""]
+    if not nominal.get("valid", True):
+        lines += [f"The robot as it is could not be evaluated: {nominal.get('error')}", ""]
+    lines += ["| claim | paper | model value | model meets it | feasible fraction | verdict | conflicts with |",
+              "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        frac = "—" if r["feasible_fraction"] is None else f"{r['feasible_fraction']:.3g}"
+        lines.append(f"| {r['claim']} ({r['source']}) | {r['paper']} | {_value_text(r['model_value'])} | "
+                     f"{'yes' if r['model_meets_claim'] else 'no'} | {frac} | {r['verdict']} | "
+                     f"{', '.join(r['conflicts_with']) or '—'} |")
+    if summary:
+        lines += ["", f"All checked claims together: met in {summary['joint_count']} of {summary['valid_samples']} "
+                      f"valid samples (joint fraction {summary['joint_fraction']:.3g}; "
+                      f"{summary['invalid_samples']} invalid). Details: `identify/identify.json`, "
+                      "`identify/samples.csv`."]
+        for pair in summary.get("never_met_together", []):
+            lines.append(f"- never met together: {pair[0]} and {pair[1]}")
+    return lines
+
+
+def calibration_rows(calib: Calibration) -> list:
+    """The table rows of step 2: eqs. 8-9 refitted after calibration, and C_p, C_q with their intervals."""
+    cal, fp, fq = calib.cal, calib.fp, calib.fq
+    on_load = calib.fitted_against.startswith("operating")
+    where = ("at the operating point on the test loop (cases/paper_pump_test_loop_load.toml, ASSUMED)"
+             if on_load else "against the free flow Q0 (the curve has no [load])")
     rows = [
         _row("eq. 8 pressure coefficient a (P = aV² + bV)", PAPER_EQ8[0], fp.a, "Pa/kV²",
              f"after calibrating C_p = {cal.Cp.value:.4g} (paper 15; factors divide). ehdflow's curve has no "
@@ -137,14 +308,30 @@ def _table(cal, fp, fq, study, model, ring) -> list:
              "the paper's negative b is an onset; a field-dependent injection law gives one "
              "(charge.injection_law = 'linear_onset')", rel=False),
         _row("eq. 9 flow coefficient a (Q = aV² + bV)", PAPER_EQ9[0], fq.a, "mL/(min·kV²)",
-             f"after calibrating C_q = {cal.Cq.value:.4g} (paper 11): the periodic pair cell's free flow has no "
-             "external load, the paper's flow was measured through its test loop; and with one-way coupling the "
+             f"the calibrated flow {where}, C_q = {cal.Cq.value:.4g} (paper 11). With one-way coupling the "
              "free flow outruns the ion drift (electric Reynolds number >= 0.05), so Q0 is an upper estimate"),
         _row("eq. 9 flow coefficient b", PAPER_EQ9[1], fq.b, "mL/(min·kV)", "as for a", rel=False),
-        _row("C_p", 15.0, cal.Cp.value, "", "fitted to eqs. 8-9 sampled at the ehdflow voltages; C = 10 "
-             "injection strength is an assumption (no supplement data)"),
-        _row("C_q", 11.0, cal.Cq.value, "", "see eq. 9"),
+        _row("C_p", 15.0, cal.Cp.value, "", f"against the blocked pressure; {cal.Cp.interval_text} (95 %: "
+             "least-squares standard error; per voltage: the factor at each voltage alone). C = 10 injection "
+             "strength is an assumption (no supplement data)"),
+        _row("C_q", 11.0, cal.Cq.value, "", f"{where}; {cal.Cq.interval_text}"),
     ]
+    if on_load:
+        f = calib.free.Cq
+        rows.append(_row("C_q against the free flow Q0 (for comparison)", 11.0, f.value, "",
+                         f"{f.interval_text}; Q0 is not what a test loop measures (docs/pump_characteristic.md)"))
+    for row, fit in zip(rows[4:], (cal.Cp, cal.Cq, calib.free.Cq)):
+        row["ci95"] = None if fit.ci95 is None else [float(c) for c in fit.ci95]
+        row["per_voltage_range"] = None if fit.per_voltage_range is None else [float(c) for c in
+                                                                               fit.per_voltage_range]
+    return rows
+
+
+def _table(calib: Calibration, study, model, ring) -> list:
+    from ehdflow.breakdown.data import PAPER_FIG6
+
+    ds, tr, sw, fs = ring
+    rows = calibration_rows(calib)
     for pt in PAPER_FIG6:
         vbd = model.breakdown_voltage(pt.gap)
         word = "withstands" if pt.censored else "breaks down at"
@@ -192,7 +379,7 @@ def _validity(curves: dict) -> list[str]:
     return lines
 
 
-def _markdown(rows, figures, meta, warnings=()) -> str:
+def _markdown(rows, figures, meta, warnings=(), claims=()) -> str:
     lines = ["# ehdflow reproduction of the seed paper", "",
              f"ehdflow {meta['version']}, {meta['mode']} run, {meta['wall_time_s']:.0f} s. "
              "Corrections to the paper: docs/theory.md and docs/reference.md §2.", "",
@@ -202,6 +389,7 @@ def _markdown(rows, figures, meta, warnings=()) -> str:
         ds = "—" if d is None else (f"{100 * d:+.1f} %" if r["difference_kind"] == "relative" else f"{d:+.4g}")
         lines.append(f"| {r['quantity']} | {_fmt(r['paper'])} | {_fmt(r['ehdflow'])} | {ds} | {r['unit']} | "
                      f"{r['comment'].replace('|', '/')} |")
+    lines += list(claims)
     if warnings:
         lines += ["", "## Outside the model's validity", "",
                   "These rows are computed but lie outside what the model is valid for; each line names the "
@@ -213,10 +401,15 @@ def _markdown(rows, figures, meta, warnings=()) -> str:
     return "\n".join(lines) + "\n"
 
 
-def reproduce(out_dir, quick: bool = False, workers=None, log=print, progress: bool = True) -> dict:
+def reproduce(out_dir, quick: bool = False, workers=None, log=print, progress: bool = True,
+              identify_samples: int | None = None) -> dict:
     """Run the whole reproduction into ``out_dir``; returns the summary (also report.json).
 
-    ``log``: the step lines (``[1/4] ...``); ``progress``: per-item progress lines on stderr inside each step
+    ``identify_samples``: samples of the feasibility search of step 5 (None: ``IDENTIFY_SAMPLES``, or
+    ``QUICK_IDENTIFY_SAMPLES`` with ``quick``; 0 skips the search, the claims are still evaluated on the
+    robot as it is).
+
+    ``log``: the step lines (``[1/5] ...``); ``progress``: per-item progress lines on stderr inside each step
     (voltages of every pump curve, cases of the breakdown study, duties and fills of the ring studies).
     """
     from ehdflow.io.progress import step_progress
@@ -228,13 +421,22 @@ def reproduce(out_dir, quick: bool = False, workers=None, log=print, progress: b
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     curves = _pump_curves(out, quick, workers, log, progress)
-    cal, fp, fq, table = _calibrate(out, curves["gap1.2"], log)
+    if identify_samples is None:
+        identify_samples = QUICK_IDENTIFY_SAMPLES if quick else IDENTIFY_SAMPLES
+    if not (isinstance(identify_samples, int) and 0 <= identify_samples <= 100000):
+        from ehdflow.errors import CaseError
+
+        raise CaseError("identify_samples", identify_samples, "an integer in [0, 100000]")
+    calib = _calibrate(out, curves["gap1.2"], log)
+    cal = calib.cal
     study, model = _breakdown(out, curves, quick, log, step("  breakdown peak fields"))
     from rom.pump import recalibrated  # the ring reads pairs, range and Δp–Q from the calibrated pump curve
 
-    ring = _ring(out, recalibrated(curves["gap1.2"], cal.Cp.value, cal.Cq.value, out / "ring_pump"), quick, log,
-                 step)
-    rows = _table(cal, fp, fq, study, model, ring)
+    ring_pump = recalibrated(curves["gap1.2"], cal.Cp.value, cal.Cq.value, out / "ring_pump")
+    ring = _ring(out, ring_pump, quick, log, step)
+    rows = _table(calib, study, model, ring)
+    spec, nominal, ident = _identify(out, ring_pump, identify_samples, workers, log, progress)
+    claim_rows = claims_table(spec.claims, nominal, ident)
     figures = [("Pump curves of the gap family", "pump_curves/pump_curves_combined.png"),
                ("Pump curve of the paper's pump (1.2 mm)", "pump_curves/gap1.2/pump_curve.png"),
                ("Calibrated against eqs. 8-9", "calibration.png")]
@@ -250,16 +452,23 @@ def reproduce(out_dir, quick: bool = False, workers=None, log=print, progress: b
         if kind not in kinds:
             kinds.add(kind)
             _warn(w)
-    md = _markdown(rows, figures, meta, warnings)
+    md = _markdown(rows, figures, meta, warnings,
+                   claims=_claims_markdown(claim_rows, ident, nominal, identify_samples))
     write_report(out, md, "ehdflow reproduction of the seed paper")
-    summary = {**meta, "rows": rows,
-               "calibration": cal.as_dict(), "fits_after_calibration": {"pressure_Pa": fp.as_dict(),
-                                                                         "flow_rate_mL_min": fq.as_dict()},
+    summary = {**meta, "rows": rows, "claims": claim_rows,
+               "identify": None if ident is None else {k: ident[k] for k in (
+                   "samples", "valid_samples", "invalid_samples", "feasible_fraction", "feasible_count",
+                   "joint_fraction", "joint_count", "conflicts", "never_met_together") if k in ident},
+               "nominal_robot": {"valid": nominal.get("valid"), "error": nominal.get("error"),
+                                 "claims": nominal.get("claims"), "screens": nominal.get("screens")},
+               "calibration": calib.as_dict(),
+               "fits_after_calibration": {"pressure_Pa": calib.fp.as_dict(), "flow_rate_mL_min": calib.fq.as_dict()},
                "recommendation": study.recommendation, "validity_warnings": warnings}
     config = {"quick": quick, "overrides": _overrides(quick),
               "cases": {label: load_case(shipped("cases/gap_family") / f"{label}.toml", _overrides(quick)).to_dict()
                         for label in curves},
-              "measured": str(shipped("data/paper_eq8_eq9.csv")), "breakdown": study.input_hash}
+              "measured": str(shipped("data/paper_eq8_eq9.csv")), "breakdown": study.input_hash,
+              "identify": {"spec": IDENTIFY_SPEC, "samples": identify_samples}}
     summary = with_metadata(summary, config, tool="ehdflow reproduce")
     write_json_atomic(out / "report.json", summary)
     log(f"wrote {out / 'report.md'} and {out / 'report.html'} ({meta['wall_time_s']:.0f} s)")

@@ -6,6 +6,19 @@ k = 1/C_p is the slope of a line through the origin: k = ΣP_meas P_sim /
 degrees of freedom). The 95 % interval of C_p is the inverse of k's interval
 (monotone map). ``multiply`` fits C directly; the same for C_q with Q.
 
+Two intervals are reported per factor, because they answer different questions:
+
+* ``ci95``: the 95 % interval of the least-squares factor from its standard
+  error (Student t, n − 1 degrees of freedom). It assumes independent
+  scatter of the measured points about the scaled simulation.
+* ``per_voltage``: the range (min–max) of the factor computed at each
+  measured voltage alone, C_i = P_sim(V_i)/P_meas(V_i) (divide) or
+  P_meas/P_sim (multiply). When the measurement is itself a smooth fit
+  (eqs. 8–9) its "residuals" are a shape mismatch, not noise, and this range
+  shows how much the factor depends on the voltage it is taken at. The
+  least-squares 1/C is the mean of the 1/C_i weighted by P_sim(V_i)², so the
+  fitted factor always lies inside this range.
+
 Inputs are checked first: voltages finite, in kV (a column in volts is
 refused), without repeats, and sorted (rows in any order give the same
 fit); every value used finite and of a plausible magnitude. One measured
@@ -31,17 +44,29 @@ class FactorFit:
     ci95: tuple | None
     r_squared: float | None
     n: int
+    #: the factor at each measured voltage alone (module docstring), in the order of the sorted voltages
+    per_voltage: tuple = ()
+
+    @property
+    def per_voltage_range(self) -> tuple | None:
+        """(min, max) of the per-voltage factors, None without any."""
+        return (min(self.per_voltage), max(self.per_voltage)) if self.per_voltage else None
 
     @property
     def interval_text(self) -> str:
-        """``95 %: lo-hi, R^2 r`` or why there is no interval."""
+        """``95 %: lo-hi, R^2 r; per voltage lo-hi`` or why there is no interval."""
+        rng = self.per_voltage_range
+        pv = "" if rng is None else f"; per voltage {rng[0]:.4g}-{rng[1]:.4g}"
         if self.ci95 is None:
-            return f"no interval: {self.n} point(s) for 1 parameter"
-        return f"95 %: {self.ci95[0]:.4g}-{self.ci95[1]:.4g}, R^2 {self.r_squared:.4f}"
+            return f"no interval: {self.n} point(s) for 1 parameter" + pv
+        return f"95 %: {self.ci95[0]:.4g}-{self.ci95[1]:.4g}, R^2 {self.r_squared:.4f}" + pv
 
     def as_dict(self):
         out = {"value": self.value, "ci95": None if self.ci95 is None else [float(c) for c in self.ci95],
-               "r_squared": self.r_squared, "n_points": self.n}
+               "ci95_method": "least-squares standard error, Student t with n - 1 degrees of freedom",
+               "r_squared": self.r_squared, "n_points": self.n,
+               "per_voltage": [float(c) for c in self.per_voltage],
+               "per_voltage_range": None if not self.per_voltage else [float(c) for c in self.per_voltage_range]}
         if self.ci95 is None:
             out["interval_note"] = f"not estimated: {self.n} point(s) for 1 parameter leave no degree of freedom"
         return out
@@ -75,20 +100,31 @@ def _slope_fit(sim, meas, key):
     return k, (k - t * se, k + t * se), r2
 
 
+def per_voltage_factors(sim, meas, mode: str) -> tuple:
+    """The factor at each point alone: sim/meas (``divide``) or meas/sim (``multiply``); points where the
+    divisor is zero are left out."""
+    sim = np.asarray(sim, dtype=float)
+    meas = np.asarray(meas, dtype=float)
+    num, den = (sim, meas) if mode == "divide" else (meas, sim)
+    use = den != 0
+    return tuple(float(x) for x in num[use] / den[use])
+
+
 def _factor(sim, meas, mode, key):
     k, ci, r2 = _slope_fit(sim, meas, key)
     if not np.isfinite(k):
         raise CaseError(key, k, "a finite slope measured/simulated")
+    pv = per_voltage_factors(sim, meas, mode)
     if mode == "divide":
         if k <= 0:
             raise CaseError(key, k, "a positive slope measured/simulated",
                             "the simulated and measured curves have opposite signs")
         if ci is None:
-            return FactorFit(1.0 / k, None, None, len(sim))
+            return FactorFit(1.0 / k, None, None, len(sim), pv)
         lo, hi = ci
         hi_c = 1.0 / lo if lo > 0 else float("inf")
-        return FactorFit(1.0 / k, (1.0 / hi, hi_c), r2, len(sim))
-    return FactorFit(k, ci, r2, len(sim))
+        return FactorFit(1.0 / k, (1.0 / hi, hi_c), r2, len(sim), pv)
+    return FactorFit(k, ci, r2, len(sim), pv)
 
 
 def _checked(V, P, Q, which: str):
