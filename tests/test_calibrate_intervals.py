@@ -1,0 +1,93 @@
+"""The intervals of the calibration factors (ehdflow.pump.calibrate): the per-voltage factors and their range, the
+least-squares factor inside that range, and both written by ``ehdflow calibrate`` at the operating point."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from ehdflow.pump.calibrate import calibrate_factors, per_voltage_factors
+
+V = np.arange(1.0, 11.0)
+P_MEAS = 2.152 * V ** 2 - 2.031 * V + 5.0
+Q_MEAS = 0.0076 * V ** 2 + 0.0167 * V
+
+
+def test_per_voltage_factors_are_the_ratios_at_each_voltage():
+    c_p = np.linspace(10.0, 20.0, V.size)       # a factor that depends on the voltage, known at every point
+    c_q = np.linspace(3.0, 1.0, V.size)
+    order = np.random.default_rng(0).permutation(V.size)   # rows in any order: the factors follow the voltages
+    cal = calibrate_factors(V[order], (c_p * P_MEAS)[order], (c_q * Q_MEAS)[order], V, P_MEAS, Q_MEAS, "divide")
+    np.testing.assert_allclose(cal.Cp.per_voltage, c_p, rtol=1e-12)
+    np.testing.assert_allclose(cal.Cq.per_voltage, c_q, rtol=1e-12)
+    assert cal.Cp.per_voltage_range == pytest.approx((10.0, 20.0), rel=1e-12)
+    assert cal.Cq.per_voltage_range == pytest.approx((1.0, 3.0), rel=1e-12)
+    mult = calibrate_factors(V, P_MEAS / c_p, Q_MEAS / c_q, V, P_MEAS, Q_MEAS, "multiply")
+    np.testing.assert_allclose(mult.Cp.per_voltage, c_p, rtol=1e-12)
+    assert per_voltage_factors([2.0, 0.0], [0.0, 1.0], "divide") == (0.0,)   # a zero divisor is left out
+
+
+def test_exact_factors_give_degenerate_intervals():
+    cal = calibrate_factors(V, 15.0 * P_MEAS, 11.0 * Q_MEAS, V, P_MEAS, Q_MEAS, "divide")
+    for fit, c in ((cal.Cp, 15.0), (cal.Cq, 11.0)):
+        assert fit.value == pytest.approx(c, rel=1e-12)
+        assert fit.ci95[0] == pytest.approx(c, rel=1e-9) and fit.ci95[1] == pytest.approx(c, rel=1e-9)
+        assert fit.per_voltage_range == pytest.approx((c, c), rel=1e-12)
+        assert "per voltage 15-15" in cal.Cp.interval_text
+
+
+@pytest.mark.parametrize("mode", ["divide", "multiply"])
+def test_least_squares_factor_lies_in_the_per_voltage_range(mode):
+    """1/C (divide) or C (multiply) is the mean of the per-point values weighted by P_sim²: inside their range,
+    and strictly inside when they differ."""
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        n = int(rng.integers(2, 12))
+        sim = rng.uniform(0.1, 50.0, n)
+        meas = sim * rng.uniform(0.02, 0.2, n)
+        fit = calibrate_factors(np.arange(1.0, n + 1), sim, sim, np.arange(1.0, n + 1), meas, meas, mode).Cp
+        lo, hi = fit.per_voltage_range
+        assert lo < fit.value < hi
+        w = sim ** 2
+        expected = np.sum(w * meas / sim) / np.sum(w)
+        assert fit.value == pytest.approx(1 / expected if mode == "divide" else expected, rel=1e-12)
+
+
+def test_one_point_has_a_factor_and_its_ratio_but_no_interval():
+    cal = calibrate_factors(V, 3 * P_MEAS, 3 * Q_MEAS, V[4:5], P_MEAS[4:5], Q_MEAS[4:5])
+    assert cal.Cp.ci95 is None and cal.Cp.per_voltage == pytest.approx((3.0,), rel=1e-12)
+    d = cal.Cp.as_dict()
+    assert d["per_voltage_range"] == pytest.approx([3.0, 3.0]) and "interval_note" in d
+
+
+def test_calibrate_command_writes_both_intervals_at_the_operating_point(tmp_path):
+    """``ehdflow calibrate`` on a curve with operating_* columns: C_q against the operating flow by default, against
+    Q0 with --against free; calibration.json holds the interval method and the per-voltage factors."""
+    from ehdflow.cli.main import main
+
+    q_op = 7.0 * Q_MEAS * (1 + 0.01 * np.sin(V))    # a 1 % voltage-dependent mismatch: a known per-voltage spread
+    q0 = 1.5 * q_op
+    p = 3.0 * P_MEAS
+    sim = tmp_path / "pump_curve.csv"
+    sim.write_text("voltage_kV,pressure_Pa,flow_rate_mL_min,pressure_unfactored_Pa,flow_rate_unfactored_mL_min,"
+                   "operating_flow_rate_unfactored_mL_min,operating_pressure_unfactored_Pa\n" + "".join(
+                       f"{v:.17g},{a:.17g},{b:.17g},{a:.17g},{b:.17g},{c:.17g},{a / 2:.17g}\n"
+                       for v, a, b, c in zip(V, p, q0, q_op)))
+    meas = tmp_path / "measured.csv"
+    meas.write_text("voltage_kV,pressure_Pa,flow_rate_mL_min\n" + "".join(
+        f"{v:.17g},{a:.17g},{b:.17g}\n" for v, a, b in zip(V, P_MEAS, Q_MEAS)))
+    assert main(["calibrate", str(sim), "--measured", str(meas), "--out", str(tmp_path / "op"), "--quiet"]) == 0
+    assert main(["calibrate", str(sim), "--measured", str(meas), "--out", str(tmp_path / "free"), "--quiet",
+                 "--against", "free"]) == 0
+    op = json.loads((tmp_path / "op" / "calibration.json").read_text())
+    free = json.loads((tmp_path / "free" / "calibration.json").read_text())
+    assert op["fitted_against"].startswith("operating") and free["fitted_against"] == "free"
+    ratios = 7.0 * (1 + 0.01 * np.sin(V))
+    np.testing.assert_allclose(op["Cq"]["per_voltage"], ratios, rtol=1e-12)
+    np.testing.assert_allclose(free["Cq"]["per_voltage"], 1.5 * ratios, rtol=1e-12)
+    assert op["Cq"]["per_voltage_range"] == pytest.approx([ratios.min(), ratios.max()], rel=1e-12)
+    assert op["Cq"]["ci95"][0] < op["Cq"]["value"] < op["Cq"]["ci95"][1]
+    assert "Student t" in op["Cq"]["ci95_method"]
+    assert op["Cp"]["value"] == pytest.approx(3.0, rel=1e-12)
