@@ -16,8 +16,9 @@ state for the largest).
 
 Each branch is continued in voltage with a tangent (Euler–Newton) predictor
 from its last solution, halving a step whose predictor is too far off (the
-first voltage is reached by a geometric voltage ramp from a cold start). After every steady solve the leading eigenvalues of the same
-Jacobian decide its stability; a state with a growing mode, or a branch that
+first voltage is reached by a geometric voltage ramp from a cold start).
+After every steady solve the leading eigenvalues of the same Jacobian decide
+its stability; a state with a growing mode, or a branch that
 has no steady solution, is integrated in time (BDF2) from the steady state
 plus its unstable eigenvector and reported as a time average with its RMS and
 confidence interval. ``flow_state`` says which: ``steady_stable``,
