@@ -282,3 +282,22 @@ def test_unsteady_energy_identity_is_the_stored_energy_rate(point):
         assert gap == pytest.approx(stored, rel=1e-7)
         assert averaged_power_balance(pw)["energy_identity_residual"] == pytest.approx(
             abs(gap) / max(abs(pw["electric_power_W_m"]), abs(pw["ohmic_power_W_m"])), rel=1e-12)
+
+
+@pytest.mark.parametrize("branch", ["free"])
+def test_continuation_does_not_depend_on_the_voltage_step(branch):
+    """The free branch followed up from rest is the same whether 1 → 2 kV is taken in one step or
+    four: the predictor's step halving keeps the continuation on its branch. (The blocked state is
+    not unique here: the two paths reach two stable steady states whose G differs by 2.4e-4 and
+    whose fields differ by 8.5 % of their scales; docs/coupled.md, "Uniqueness".)"""
+    case = load_case(CASE, COARSE)
+    problem = build_problem(case)
+    model = get_model(case.electric.model)
+    out = []
+    for path in ([1000.0, 2000.0], [1000.0, 1250.0, 1500.0, 1750.0, 2000.0]):
+        pair = CoupledPair(problem, case, model, solver="superlu", stability=False, average=False)
+        for V in path:
+            x, _ = pair.steady(branch, V)
+        cs = pair.system
+        out.append(cs.flow_rate(x) if branch == "free" else float(x[cs.ig]))
+    assert out[1] == pytest.approx(out[0], rel=1e-6)
