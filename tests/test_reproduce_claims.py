@@ -57,7 +57,8 @@ def test_one_row_per_claim_with_the_model_value_and_the_search_verdict():
         r = by[c]
         assert r["feasible_count"] == len(MET[c]) and r["valid_samples"] == 12
         assert r["feasible_fraction"] == pytest.approx(len(MET[c]) / 12, rel=1e-15)
-        assert r["model_value"] == _nominal()["claims"][c]["value"]
+        v = _nominal()["claims"][c]["value"]
+        assert r["model_value"] == ({"best_volume_mL": v} if c == "fill" else v)
         assert r["model_meets_claim"] is _nominal()["claims"][c]["ok"]
         assert r["paper"] and r["source"]
     assert by["sway"]["verdict"] == "not met in any of 12 samples"

@@ -268,8 +268,11 @@ def claims_table(claims, nominal: dict, summary: dict | None) -> list:
         conflicts = sorted({other + ("" if cf["significant"] else " (too few samples to tell)")
                             for cf in (summary or {}).get("conflicts", []) if name in cf["claims"]
                             for other in cf["claims"] if other != name})
+        value = v.get("value")
+        if name == "fill" and not isinstance(value, dict):   # identify gives the volume that lifts highest
+            value = {"best_volume_mL": value}
         rows.append({"claim": name, "source": CLAIM_SOURCES.get(name, ""), "paper": claim_statement(name, claims),
-                     "model_value": v.get("value"), "model_meets_claim": bool(v.get("ok", False)),
+                     "model_value": value, "model_meets_claim": bool(v.get("ok", False)),
                      "model_violation": v.get("violation"),
                      "feasible_fraction": float(summary["feasible_fraction"][name]) if summary else None,
                      "feasible_count": count, "valid_samples": valid,
