@@ -163,3 +163,37 @@ def test_reproduce_calibrates_at_the_operating_point_with_intervals(tmp_path):
                                                                                           rel=1e-12)
         assert "95 %" in rows[q]["comment"] and "per voltage" in rows[q]["comment"]
     assert calib.as_dict()["against_free_flow"]["Cq"]["value"] == pytest.approx(14.4, rel=1e-12)
+
+
+def test_reproduce_writes_the_claims_and_the_operating_point_factors(tmp_path, monkeypatch):
+    """The job's glue with its heavy steps replaced: a synthetic 1.2 mm curve (calibrated for real), a stand-in
+    breakdown study and ring studies, the claims evaluated for real on the robot driven by the recalibrated curve
+    (no search: identify_samples = 0)."""
+    from tests.test_rom_pump_coupling import write_pump_curve
+
+    d = _synthetic_curve(tmp_path / "curves" / "gap1.2")
+    write_pump_curve(d, pairs=10, cp=15.0, cq=11.0, volts=(1.0, 2.0, 4.0, 6.0, 8.0, 11.0))
+    study = SimpleNamespace(recommendation={"gap_mm": 1.2, "reason": "stand-in"}, input_hash="x")
+    model = SimpleNamespace(breakdown_voltage=lambda gap: 10e3)
+    ring = ({"best_duty": 0.9}, {"steady_angular_velocity_rad_s": 0.5, "time_to_90pct_s": 1.0},
+            {"sway_peak_to_peak_rad": 0.0, "regime": "roll"}, {"uniform": {"best_volume_mL": 1.5}})
+    seen = {}
+    for fig in ("pump_curves/pump_curves_combined.png", "pump_curves/gap1.2/pump_curve.png"):   # the report embeds
+        (tmp_path / "out" / fig).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / "out" / fig).write_bytes(b"\x89PNG\r\n\x1a\n")
+    monkeypatch.setattr(R, "_pump_curves", lambda *a, **k: {"gap1.2": d})
+    monkeypatch.setattr(R, "_breakdown", lambda *a, **k: (study, model))
+    monkeypatch.setattr(R, "_ring", lambda out, table, *a, **k: seen.setdefault("table", table) and ring)
+    s = R.reproduce(tmp_path / "out", quick=True, workers=0, log=lambda *a: None, progress=False,
+                    identify_samples=0)
+    assert json.loads(seen["table"].read_text())["scaling"]["Cq"] == pytest.approx(9.0, rel=1e-12)
+    assert [r["claim"] for r in s["claims"]] == list(CLAIMS) and s["identify"] is None
+    assert s["nominal_robot"]["valid"] and all(r["verdict"].startswith("not searched") for r in s["claims"])
+    assert s["calibration"]["fitted_against"].startswith("operating")
+    assert s["calibration"]["Cq"]["value"] == pytest.approx(9.0, rel=1e-12)
+    md = (tmp_path / "out" / "report.md").read_text()
+    assert "## Robot claims: the model's value and their feasibility" in md
+    assert md.count("| not searched (identify_samples = 0) |") == len(CLAIMS)
+    on_disk = json.loads((tmp_path / "out" / "report.json").read_text())
+    assert on_disk["claims"] == json.loads(json.dumps(s["claims"]))
+    assert on_disk["config"]["identify"] == {"spec": R.IDENTIFY_SPEC, "samples": 0}
