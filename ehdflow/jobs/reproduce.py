@@ -320,7 +320,7 @@ def calibration_rows(calib: Calibration) -> list:
              "the paper's negative b is an onset; a field-dependent injection law gives one "
              "(charge.injection_law = 'linear_onset')", rel=False),
         _row("eq. 9 flow coefficient a (Q = aV² + bV)", PAPER_EQ9[0], fq.a, "mL/(min·kV²)",
-             f"the calibrated flow {where}, C_q = {cal.Cq.value:.4g} (paper 11). With one-way coupling the "
+             f"the calibrated flow {where}, C_q = {cal.Cq.value:.4g} (paper 11). On a one-way coupled curve the "
              "free flow outruns the ion drift (electric Reynolds number >= 0.05), so Q0 is an upper estimate"),
         _row("eq. 9 flow coefficient b", PAPER_EQ9[1], fq.b, "mL/(min·kV)", "as for a", rel=False),
         _row("C_p", 15.0, cal.Cp.value, "", f"against the blocked pressure; {cal.Cp.interval_text} (95 %: "
