@@ -66,7 +66,8 @@ LOAD_CASE = "cases/paper_pump_test_loop_load.toml"
 #: the robot claims and unknowns of step 5 (``ehdflow ring identify``'s default file)
 IDENTIFY_SPEC = "cases/ring/identify_paper.toml"
 #: samples of the feasibility search inside reproduce (``--identify-samples``), full and ``--quick`` runs; each
-#: sample is 7 ring simulations of 6 s (about 35 s on one loaded core with the flow-limited pump curve)
+#: sample is 7 ring simulations of 6 s (about 1 s with a strong pump, about 35 s on one loaded core with a weak
+#: flow-limited one: a ring that barely moves makes the ODE stiff)
 IDENTIFY_SAMPLES = 16
 QUICK_IDENTIFY_SAMPLES = 4
 #: where each claim is stated in the paper
