@@ -91,3 +91,76 @@ def test_calibrate_command_writes_both_intervals_at_the_operating_point(tmp_path
     assert op["Cq"]["ci95"][0] < op["Cq"]["value"] < op["Cq"]["ci95"][1]
     assert "Student t" in op["Cq"]["ci95_method"]
     assert op["Cp"]["value"] == pytest.approx(3.0, rel=1e-12)
+
+
+# ---------------------------------------------------------------- one physical parameter (fit_parameter)
+
+FAMILY = np.array([1.0, 2.5, 6.0, 15.0, 40.0])     # e.g. the injection strength C of [charge]
+
+
+def _shape_family(c, V):
+    """A family whose shape depends on the parameter and whose log is linear in log c at every V (so the
+    interpolation of fit_parameter is exact): P = c^0.3 V^(2 + 0.1 log c), Q = c^0.5 V^(1 + 0.05 log c)."""
+    lc = np.log(c)
+    return np.exp(0.3 * lc) * V ** (2 + 0.1 * lc), np.exp(0.5 * lc) * V ** (1 + 0.05 * lc)
+
+
+def _curves(family):
+    Vs = np.linspace(0.5, 11.0, 22)
+    return [(Vs, *family(c, Vs)) for c in FAMILY]
+
+
+@pytest.mark.parametrize("mode", ["divide", "multiply"])
+def test_parameter_and_factors_are_recovered_from_the_shape(mode):
+    from ehdflow.pump.calibrate import fit_parameter
+
+    c_true, cp, cq = 7.3, 4.0, 0.25
+    P, Q = _shape_family(c_true, V)
+    f = (lambda x, k: x / k) if mode == "divide" else (lambda x, k: x * k)
+    fit = fit_parameter("charge.injection_strength_C", FAMILY, _curves(_shape_family), V, f(P, cp), f(Q, cq),
+                        mode=mode)
+    assert fit.identifiable
+    assert fit.value == pytest.approx(c_true, rel=1e-8)
+    assert fit.Cp == pytest.approx(cp, rel=1e-8) and fit.Cq == pytest.approx(cq, rel=1e-8)
+    assert fit.misfit < 1e-14
+
+
+def test_parameter_with_fixed_factors_and_per_voltage_values():
+    from ehdflow.pump.calibrate import fit_parameter
+
+    c_true = 3.1
+    P, Q = _shape_family(c_true, V)
+    fit = fit_parameter("charge.injection_strength_C", FAMILY, _curves(_shape_family), V, P / 2.0, Q / 5.0,
+                        factors="fixed", Cp=2.0, Cq=5.0)
+    assert fit.value == pytest.approx(c_true, rel=1e-8) and (fit.Cp, fit.Cq) == (2.0, 5.0)
+    np.testing.assert_allclose(fit.per_voltage, c_true, rtol=1e-6)
+    # the wrong fixed factor moves the parameter: the fit is not insensitive to it
+    off = fit_parameter("charge.injection_strength_C", FAMILY, _curves(_shape_family), V, P / 2.0, Q / 5.0,
+                        factors="fixed", Cp=3.0, Cq=5.0)
+    assert abs(off.value - c_true) > 0.1 * c_true
+
+
+def test_a_parameter_that_only_scales_the_curve_is_not_identifiable_with_free_factors():
+    """P = c^0.8 V², Q = c^0.5 V² (constant injection, one-way Stokes): the factors absorb c entirely."""
+    from ehdflow.pump.calibrate import fit_parameter
+
+    def scale_family(c, V):
+        return c ** 0.8 * V ** 2, c ** 0.5 * V ** 2
+
+    P, Q = scale_family(5.0, V)
+    free = fit_parameter("charge.injection_strength_C", FAMILY, _curves(scale_family), V, P / 3, Q / 3)
+    assert not free.identifiable
+    fixed = fit_parameter("charge.injection_strength_C", FAMILY, _curves(scale_family), V, P / 3, Q / 3,
+                          factors="fixed", Cp=3.0, Cq=3.0)
+    assert fixed.identifiable and fixed.value == pytest.approx(5.0, rel=1e-8)
+
+
+def test_parameter_fit_rejects_bad_families():
+    from ehdflow.errors import CaseError
+    from ehdflow.pump.calibrate import fit_parameter
+
+    P, Q = _shape_family(2.0, V)
+    with pytest.raises(CaseError, match="distinct positive"):
+        fit_parameter("k", [1.0, 1.0], _curves(_shape_family)[:2], V, P, Q)
+    with pytest.raises(CaseError, match="within the range"):
+        fit_parameter("k", FAMILY, _curves(_shape_family), V + 1.5, P, Q)

@@ -158,3 +158,110 @@ def calibrate_factors(V_sim, P_sim, Q_sim, V_meas, P_meas, Q_meas, mode: str = "
     ps = np.interp(V_meas, V_sim, P_sim)
     qs = np.interp(V_meas, V_sim, Q_sim)
     return CalibrationResult(_factor(ps, P_meas, mode, "pressure"), _factor(qs, Q_meas, mode, "flow rate"), mode)
+
+
+# ---------------------------------------------------------------- one physical parameter
+
+
+@dataclass(frozen=True)
+class ParameterFit:
+    """One physical parameter fitted to a measured curve from a family of pump curves computed at several of its
+    values (``fit_parameter``). ``value``: the best value; ``per_voltage``: the value fitted at each measured
+    voltage alone (pressure and flow together; empty when the factors are fitted too, since one voltage then
+    fixes nothing); ``identifiable``: False when the misfit does not change over the family's range."""
+
+    key: str
+    value: float
+    factors: str            # "fit" (C_p, C_q profiled out) or "fixed"
+    Cp: float
+    Cq: float
+    family_range: tuple
+    misfit: float           # the objective at the best value (sum of squared log residuals)
+    identifiable: bool
+    per_voltage: tuple = ()
+
+    def as_dict(self) -> dict:
+        return {"key": self.key, "value": self.value, "factors": self.factors, "Cp": self.Cp, "Cq": self.Cq,
+                "family_range": [float(x) for x in self.family_range], "misfit_sum_log_residual_sq": self.misfit,
+                "identifiable": self.identifiable, "per_voltage": [float(x) for x in self.per_voltage],
+                "method": "log P and log Q of the family interpolated linearly in log(parameter) at each measured "
+                          "voltage (exact for power laws); least squares in log P and log Q"
+                          + ("; C_p and C_q profiled out (their log is the mean log residual)"
+                             if self.factors == "fit" else "; C_p and C_q held fixed")}
+
+
+def _loglog(lp, lvalues, logY):
+    """logY (K, n) at log parameter ``lp``, linear in log parameter between neighbouring family members."""
+    i = int(np.clip(np.searchsorted(lvalues, lp) - 1, 0, lvalues.size - 2))
+    w = (lp - lvalues[i]) / (lvalues[i + 1] - lvalues[i])
+    return (1 - w) * logY[i] + w * logY[i + 1]
+
+
+def fit_parameter(key: str, values, curves, V_meas, P_meas, Q_meas, factors: str = "fit", Cp: float = 1.0,
+                  Cq: float = 1.0, mode: str = "divide") -> ParameterFit:
+    """Fit the parameter ``key`` from pump curves ``curves`` = [(V [kV], P [Pa], Q [mL/min]) unfactored] computed
+    at the parameter ``values`` (>= 2, positive, distinct) to the measured P, Q at ``V_meas`` (inside every curve's
+    range; all values positive). ``factors``: "fit" profiles C_p, C_q out (the parameter is then identified by the
+    curve's shape only), "fixed" uses the given ``Cp``, ``Cq`` (``mode`` divide or multiply)."""
+    from scipy.optimize import minimize_scalar
+
+    if factors not in ("fit", "fixed"):
+        raise CaseError("factors", factors, "'fit' or 'fixed'")
+    if mode not in ("divide", "multiply"):
+        raise CaseError("pump.factor_mode", mode, "'divide' or 'multiply'")
+    values = np.asarray(values, dtype=float)
+    if values.size < 2 or len(curves) != values.size or np.any(~np.isfinite(values)) or np.any(values <= 0) \
+            or np.unique(values).size != values.size:
+        raise CaseError(key, values.tolist(), "at least two distinct positive values, one per pump curve")
+    V_meas, P_meas, Q_meas = _checked(V_meas, P_meas, Q_meas, "measured")
+    if np.any(P_meas <= 0) or np.any(Q_meas <= 0):
+        raise CaseError("measured curve", "non-positive value", "positive pressures and flow rates (log residuals)")
+    order = np.argsort(values)
+    logP, logQ = [], []
+    for k in order:
+        V, P, Q = _checked(*curves[k], f"simulated ({key} = {values[k]:g})")
+        if V_meas.min() < V.min() - 1e-9 or V_meas.max() > V.max() + 1e-9:
+            raise CaseError("measured voltage_kV", [float(V_meas.min()), float(V_meas.max())],
+                            f"within the range {V.min():g}-{V.max():g} of the curve at {key} = {values[k]:g}")
+        p, q = np.interp(V_meas, V, P), np.interp(V_meas, V, Q)
+        if np.any(p <= 0) or np.any(q <= 0):
+            raise CaseError(f"simulated ({key} = {values[k]:g})", "non-positive value",
+                            "positive pressures and flow rates at the measured voltages")
+        logP.append(np.log(p))
+        logQ.append(np.log(q))
+    lvalues = np.log(values[order])
+    logP, logQ = np.array(logP), np.array(logQ)
+    sign = 1.0 if mode == "divide" else -1.0     # log(pump) = log(sim) - sign * log C
+    lmp, lmq = np.log(P_meas), np.log(Q_meas)
+
+    def residuals(lp, idx=slice(None)):
+        rp = _loglog(lp, lvalues, logP)[idx] - lmp[idx]
+        rq = _loglog(lp, lvalues, logQ)[idx] - lmq[idx]
+        if factors == "fit":
+            return rp - rp.mean(), rq - rq.mean(), rp.mean(), rq.mean()
+        return rp - sign * np.log(Cp), rq - sign * np.log(Cq), sign * np.log(Cp), sign * np.log(Cq)
+
+    def objective(lp, idx=slice(None)):
+        rp, rq, _, _ = residuals(lp, idx)
+        return float(np.sum(rp ** 2) + np.sum(rq ** 2))
+
+    def best(idx=slice(None)):
+        grid = np.linspace(lvalues[0], lvalues[-1], 8 * lvalues.size + 1)   # the global basin first, then Brent
+        j = int(np.argmin([objective(g, idx) for g in grid]))
+        lo, hi = grid[max(j - 1, 0)], grid[min(j + 1, grid.size - 1)]
+        r = minimize_scalar(lambda x: objective(x, idx), bounds=(lo, hi), method="bounded",
+                            options={"xatol": 1e-12})
+        return float(r.x), [objective(g, idx) for g in grid]
+
+    lp, sampled = best()
+    spread = max(sampled) - min(sampled)
+    identifiable = bool(spread > 1e-10 * (1.0 + max(sampled)))
+    _, _, cp_log, cq_log = residuals(lp)
+    per_voltage = () if factors == "fit" else tuple(float(np.exp(best(slice(i, i + 1))[0]))
+                                                    for i in range(V_meas.size))
+    if factors == "fit":
+        cp, cq = float(np.exp(sign * cp_log)), float(np.exp(sign * cq_log))
+    else:
+        cp, cq = float(Cp), float(Cq)
+    return ParameterFit(key, float(np.exp(lp)), factors, cp, cq, (float(values.min()), float(values.max())),
+                        objective(lp), identifiable, per_voltage)
