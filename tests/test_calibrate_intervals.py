@@ -164,3 +164,34 @@ def test_parameter_fit_rejects_bad_families():
         fit_parameter("k", [1.0, 1.0], _curves(_shape_family)[:2], V, P, Q)
     with pytest.raises(CaseError, match="within the range"):
         fit_parameter("k", FAMILY, _curves(_shape_family), V + 1.5, P, Q)
+
+
+def test_calibrate_command_fits_the_injection_strength_from_a_family(tmp_path):
+    """``ehdflow calibrate --fit-parameter charge.injection_strength_C --family ...``: the values come from each
+    curve's pump_curve.json; the measured curve made at C = 7.3 with C_p = 4, C_q = 0.25 gives them back."""
+    from ehdflow.cli.main import main
+
+    Vs = np.linspace(0.5, 11.0, 22)
+    paths = []
+    for c in FAMILY:
+        P, Q = _shape_family(c, Vs)
+        d = tmp_path / f"C{c:g}"
+        d.mkdir()
+        (d / "pump_curve.csv").write_text(
+            "voltage_kV,pressure_Pa,flow_rate_mL_min,pressure_unfactored_Pa,flow_rate_unfactored_mL_min\n" + "".join(
+                f"{v:.17g},{a:.17g},{b:.17g},{a:.17g},{b:.17g}\n" for v, a, b in zip(Vs, P, Q)))
+        (d / "pump_curve.json").write_text(json.dumps({"config": {"charge": {"injection_strength_C": c}}}))
+        paths.append(str(d / "pump_curve.csv"))
+    P, Q = _shape_family(7.3, V)
+    meas = tmp_path / "measured.csv"
+    meas.write_text("voltage_kV,pressure_Pa,flow_rate_mL_min\n" + "".join(
+        f"{v:.17g},{a:.17g},{b:.17g}\n" for v, a, b in zip(V, P / 4.0, Q / 0.25)))
+    base = ["calibrate", paths[2], "--measured", str(meas), "--out", str(tmp_path / "cal"), "--quiet"]
+    assert main([*base, "--fit-parameter", "charge.injection_strength_C", "--family", *paths[:2], *paths[3:]]) == 0
+    fit = json.loads((tmp_path / "cal" / "calibration.json").read_text())["parameter_fit"]
+    assert fit["identifiable"] and fit["value"] == pytest.approx(7.3, rel=1e-8)
+    assert fit["Cp"] == pytest.approx(4.0, rel=1e-8) and fit["Cq"] == pytest.approx(0.25, rel=1e-8)
+    assert fit["family_range"] == [1.0, 40.0]
+    # a key the curves do not have, and --fit-parameter without --family, are refused (exit 2)
+    assert main([*base, "--fit-parameter", "charge.nonexistent", "--family", paths[0]]) == 2
+    assert main([*base, "--fit-parameter", "charge.injection_strength_C"]) == 2

@@ -67,12 +67,22 @@ def _cmd_calibrate(args) -> int:
     from ehdflow.jobs.calibrate import calibrate_curve
 
     out = say(args)
+    if bool(args.fit_parameter) != bool(args.family):
+        from ehdflow.errors import CaseError
+
+        raise CaseError("--fit-parameter", args.fit_parameter, "given together with --family CSV [CSV ...]")
     cal = calibrate_curve(args.simulated, args.measured, args.out, args.mode, against=args.against,
-                          pressure_at=args.pressure_at)
+                          pressure_at=args.pressure_at, parameter=args.fit_parameter, family=args.family or (),
+                          parameter_factors=args.parameter_factors)
     out(f"C_p = {cal.Cp.value:.4g} ({cal.Cp.interval_text})")
     out(f"C_q = {cal.Cq.value:.4g} ({cal.Cq.interval_text})")
     out(f"factor mode: {args.mode} (pump value = simulated {'/' if args.mode == 'divide' else '*'} C); "
         f"wrote {Path(args.out) / 'calibration.json'}, calibrated_pump_curve.csv, calibration.png")
+    if cal.parameter is not None:
+        f = cal.parameter
+        out(f"{f.key} = {f.value:.4g} (family {f.family_range[0]:g}-{f.family_range[1]:g}, factors {f.factors}: "
+            f"C_p {f.Cp:.4g}, C_q {f.Cq:.4g})" + ("" if f.identifiable else
+                                                  " NOT identifiable: it only scales the curve"))
     return 0
 
 
@@ -94,6 +104,14 @@ def add_pump_parsers(sub) -> None:
     c.add_argument("--against", choices=("auto", "operating", "free"), default="auto",
                    help="compare the measured flow with the operating point on the curve's [load] ('auto': "
                         "where the CSV has operating_* columns) or with the free flow Q0 (default: auto)")
+    c.add_argument("--fit-parameter", default=None, metavar="SECTION.KEY",
+                   help="also fit one physical parameter, e.g. charge.injection_strength_C, from the curves of "
+                        "--family (their values read from the pump_curve.json beside each)")
+    c.add_argument("--family", nargs="+", default=None, metavar="CSV",
+                   help="pump_curve.csv files computed at other values of --fit-parameter (pump-curve --vary)")
+    c.add_argument("--parameter-factors", choices=("fit", "fixed"), default="fit",
+                   help="with --fit-parameter: fit C_p, C_q as well (the shape identifies the parameter) or hold "
+                        "them at 1 (default: fit)")
     c.add_argument("--pressure-at", choices=("blocked", "operating"), default="blocked",
                    help="compare the measured pressure with the blocked pressure rise or the pressure at the "
                         "operating point (default: blocked)")

@@ -11,6 +11,15 @@ tap across the running pump; on one load it is tied to the flow by the load
 curve, so it carries no independent information). ``against = "free"``
 keeps the comparison with Δp₀ and Q₀.
 
+With ``parameter`` (e.g. ``charge.injection_strength_C``) and a ``family`` of
+further pump_curve.csv files computed at other values of it (``ehdflow
+pump-curve --vary``), the parameter is also fitted
+(ehdflow.pump.calibrate.fit_parameter): each curve's value is read from the
+``config`` of the pump_curve.json beside it; ``parameter_factors = "fit"``
+profiles C_p, C_q out (the parameter is identified by the curve's shape
+only, and reported not identifiable where it only scales the curve),
+``"fixed"`` holds C_p = C_q = 1 (the parameter replaces the factors).
+
 Writes ``calibration.json`` (the factors with their intervals, the calibrated
 curve's fitted aV² + bV, and the metadata of every ehdflow JSON),
 ``calibrated_pump_curve.csv`` (``voltage_kV,pressure_Pa,flow_rate_mL_min``,
@@ -20,6 +29,7 @@ what ``ehdflow ring --pump-table`` and ``[pump] table`` read) and
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 from pathlib import Path
 
@@ -108,11 +118,49 @@ def _load_of(simulated):
         return None
 
 
+def parameter_value(simulated, key: str) -> float:
+    """The value of ``key`` (``section.name``) in the case of the pump_curve.json beside ``simulated``."""
+    import json
+
+    from ehdflow.errors import CaseError
+
+    path = Path(simulated).with_name("pump_curve.json")
+    try:
+        config = json.loads(path.read_text(encoding="utf-8"))["config"]
+    except (OSError, ValueError, KeyError):
+        raise CaseError("--family", str(simulated), "a pump_curve.csv with its pump_curve.json (and its config) "
+                        "beside it") from None
+    section, _, name = key.partition(".")
+    value = (config.get(section) or {}).get(name)
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise CaseError("--fit-parameter", key, f"a numeric case key of {path}", hint=f"found {value!r}")
+    return float(value)
+
+
+def fit_family_parameter(simulated, family, key: str, Vm, Pm, Qm, against: str, pressure_at: str,
+                         factors: str, mode: str):
+    """``fit_parameter`` over ``simulated`` and the ``family`` curves (their values from their JSON)."""
+    from ehdflow.pump.calibrate import fit_parameter
+    from ehdflow.pump.table import read_simulated_curve
+
+    paths = [simulated, *family]
+    values, curves = [], []
+    for path in paths:
+        sim = read_simulated_curve(path, "--family")
+        _, P, Q = fitted_columns(sim, against, pressure_at, str(path))
+        values.append(parameter_value(path, key))
+        curves.append((sim["voltage_kV"], P, Q))
+    return fit_parameter(key, values, curves, Vm, Pm, Qm, factors=factors, mode=mode)
+
+
 def calibrate_curve(simulated, measured, out, mode: str = "divide", against: str = "auto",
-                    pressure_at: str = "blocked"):
+                    pressure_at: str = "blocked", parameter: str | None = None, family=(),
+                    parameter_factors: str = "fit"):
     """Fit the factors (``mode`` divide or multiply); write calibration.json, the calibrated CSV and plot.
 
     ``against``/``pressure_at``: what the measurement is compared with (module docstring; ``fitted_columns``).
+    ``parameter``, ``family``, ``parameter_factors``: the optional physical-parameter fit (module docstring); its
+    result is ``calibration.json``'s ``parameter_fit``.
     The calibrated CSV is the pump's blocked pressure and free flow with the fitted factors applied (what
     ``[pump] table`` reads); the plot shows the fitted quantities. Returns the ``CalibrationResult``.
     """
@@ -126,12 +174,19 @@ def calibrate_curve(simulated, measured, out, mode: str = "divide", against: str
     fp, fq, _ = calibrated_outputs(out, sim["voltage_kV"], sim["pressure_unfactored_Pa"],
                                    sim["flow_rate_unfactored_mL_min"], cal, (Vm, Pm, Qm),
                                    f"measured ({Path(measured).name})", fitted=(P_fit, Q_fit))
+    pfit = None
+    if parameter:
+        pfit = fit_family_parameter(simulated, family, parameter, Vm, Pm, Qm, against, pressure_at,
+                                    parameter_factors, mode)
     config = {"simulated": str(simulated), "measured": str(measured), "mode": mode, "against": what,
-              "simulated_sha256": _file_hash(simulated), "measured_sha256": _file_hash(measured)}
+              "simulated_sha256": _file_hash(simulated), "measured_sha256": _file_hash(measured),
+              "parameter": parameter, "family": [str(f) for f in family],
+              "family_sha256": [_file_hash(f) for f in family], "parameter_factors": parameter_factors}
     write_json_atomic(Path(out) / "calibration.json", with_metadata(
         {"simulated": str(simulated), "measured": str(measured), **cal.as_dict(), "fitted_against": what,
          "load": _load_of(simulated) if what.startswith("operating") else None,
          "fits_after_calibration": {"pressure_Pa": fp.as_dict(), "flow_rate_mL_min": fq.as_dict(),
                                     "voltage_unit": "kV"},
+         "parameter_fit": None if pfit is None else pfit.as_dict(),
          "files": ["calibrated_pump_curve.csv", "calibration.png"]}, config, tool="ehdflow calibrate"))
-    return cal
+    return cal if pfit is None else dataclasses.replace(cal, parameter=pfit)

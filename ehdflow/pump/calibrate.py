@@ -77,6 +77,8 @@ class CalibrationResult:
     Cp: FactorFit
     Cq: FactorFit
     factor_mode: str
+    #: the physical-parameter fit (``ParameterFit``) where one was asked for (ehdflow calibrate --fit-parameter)
+    parameter: object = None
 
     def as_dict(self):
         return {"Cp": self.Cp.as_dict(), "Cq": self.Cq.as_dict(), "factor_mode": self.factor_mode}
