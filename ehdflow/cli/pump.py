@@ -28,6 +28,9 @@ PUMP_EPILOG = """examples:
 
 CAL_EPILOG = """examples:
   ehdflow calibrate out/pump/pump_curve.csv --measured data/paper_eq8_eq9.csv --out out/cal
+  ehdflow calibrate out/pump/pump_curve.csv --measured data/paper_eq8_eq9.csv --out out/cal --against free
+  ehdflow calibrate out/C10/pump_curve.csv --measured data/paper_eq8_eq9.csv --out out/cal
+    --fit-parameter charge.injection_strength_C --family out/C3/pump_curve.csv out/C30/pump_curve.csv
 """
 
 
