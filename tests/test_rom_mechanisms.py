@@ -64,7 +64,10 @@ def test_model_unchanged_when_off(name):
     res = run(params, v, d)
     state, switches = GOLDEN[name]
     assert res.switches == switches
-    np.testing.assert_allclose(res.final_state, state, rtol=1e-12, atol=1e-15)
+    # the recorded state is reproduced to round-off of the event location and the library build (1.5e-11
+    # seen between numpy builds on the same code); a change of the model moves it by the integrator's
+    # own error (rtol 1e-7) or more, so 1e-9 still catches any change
+    np.testing.assert_allclose(res.final_state, state, rtol=1e-9, atol=1e-13)
     assert res.pump_health is None
 
 
