@@ -65,6 +65,8 @@ from rom.slug import electrode_half_extents, slug_geometry, wetted_pairs
 
 STUCK = 0
 KICK_TIME = 1e-6  # s, event-free step after break-away
+#: below this flow relaxation time [s] ``simulate(method="auto")`` integrates with LSODA (stiff), else 'fast'
+STIFF_TIME = 1e-5
 
 
 @dataclass(frozen=True)
@@ -201,6 +203,18 @@ class RingModel:
     def wetted_pairs(self, phi: float) -> float:
         """Electrode pairs wetted by the slug at ring angle phi."""
         return wetted_pairs(phi, self.half_angle, self.pairs, self.half_extents, self.arc_centres)
+
+    def flow_relaxation_time(self) -> float:
+        """b / c [s]: the time in which the channel, the pump's internal resistance and its pairs' hydraulic
+        resistance (all pairs wetted; a Δp(Q) table by its slope near Q = 0) damp the slug's rate φ'.
+        An explicit integrator needs steps of this order, so a flow-limited pump makes the ODE stiff."""
+        ar2 = (self.area * self.channel_radius) ** 2
+        r_pair = self.pair_resistance
+        if self.pair_loss is not None:
+            dq = 1e-12
+            r_pair = abs(self.pair_loss(dq) - self.pair_loss(-dq)) / (2 * dq)
+        c = self.channel_damping + (self.pump_resistance + sum(self.pairs) * r_pair) * ar2
+        return self.b / c if c > 0 else math.inf
 
     def pump_torque_per_pascal(self) -> float:
         """A R2 [m^3]: internal torque per pascal of pump pressure."""
@@ -412,10 +426,15 @@ def simulate(model: RingModel, voltage: float, frequency: float, duty: float,
     The drive's edges split the integration into constant-voltage pieces;
     inside each piece solve_ivp stops on rolling-direction and stick events.
     ``method="fast"`` integrates with rom.integrate.dopri5 (RK45's method on
-    plain floats, about twice as fast; agrees with RK45 to the tolerance).
+    plain floats, about twice as fast; agrees with RK45 to the tolerance);
+    ``"auto"`` takes SciPy's LSODA when the pump's resistance damps the slug's
+    flow faster than ``STIFF_TIME`` (``RingModel.flow_relaxation_time``; a
+    weak flow-limited pump: 30-140x faster there) and ``"fast"`` otherwise.
     """
     if drive is not None:
         check_drive_limits(drive)
+    if method == "auto":      # stiff (flow-limited pump): LSODA; else the explicit 'fast' integrator
+        method = "LSODA" if model.at_voltage(voltage, voltage)[0].flow_relaxation_time() < STIFF_TIME else "fast"
     n = model.state_size
     y = np.zeros(5) if y0 is None else np.array(y0, dtype=float)
     if n > y.size:   # the pump's health starts full

@@ -294,7 +294,7 @@ def fill_claim(params, claims) -> dict:
 
 
 def evaluate(raw: dict, base_dir: str, claims: ClaimsSection, duration: float, rtol: float,
-             output_rate: float = 100.0, method: str = "fast") -> dict:
+             output_rate: float = 100.0, method: str = "auto") -> dict:
     """Screens, runs and claim verdicts of one robot (raw case dict)."""
     import warnings
 
@@ -379,7 +379,7 @@ def identify_worker(payload: dict, cache_dir: str) -> dict:
     """ehdflow.sweep worker: one sample (payload: raw, base_dir, claims, duration_s, rtol, output_rate_Hz)."""
     claims = build_section(ClaimsSection, "claims", payload["claims"])
     out = evaluate(payload["raw"], payload["base_dir"], claims, payload["duration_s"], payload["rtol"],
-                   payload["output_rate_Hz"], payload.get("method", "fast"))
+                   payload["output_rate_Hz"], payload.get("method", "auto"))
     out["values"] = payload["values"]
     return out
 

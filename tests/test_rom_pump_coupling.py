@@ -205,3 +205,25 @@ def test_cli_pump_table_range_and_extrapolation(tmp_path, capsys):
     assert "extrapolated (linear)" in capsys.readouterr().err
     summary = json.loads((tmp_path / "o" / "time_response.json").read_text())["summary"]
     assert summary["pump_flow_limited"] is True and summary["pump_flow_exceeded"] is False
+
+
+def test_auto_integrator_takes_lsoda_only_for_a_stiff_flow_limited_pump(tmp_path):
+    """A pump with 1e-4 of the test pump's flow damps the slug in < 1e-5 s (stiff): 'auto' integrates it with
+    LSODA and gets the explicit integrator's motion; a strong pump stays on 'fast' (identical result)."""
+    import rom.dynamics as dyn
+
+    v = 4.0 * KV
+    strong = RingModel.from_params(load_params(PAPER_ROBOT, pump_table=write_pump_curve(
+        tmp_path / "s", pairs=10, cp=15.0, cq=11.0, dp_scale=DP, q_scale=1.0)))
+    assert strong.at_voltage(v, v)[0].flow_relaxation_time() > dyn.STIFF_TIME
+    a, b = simulate(strong, v, 5.0, 0.7, 1.0, method="auto"), simulate(strong, v, 5.0, 0.7, 1.0, method="fast")
+    assert np.array_equal(a.theta, b.theta)
+    weak = RingModel.from_params(load_params(PAPER_ROBOT, pump_table=write_pump_curve(
+        tmp_path / "w", pairs=10, cp=15.0, cq=11.0, dp_scale=DP, q_scale=1e-4)))
+    assert weak.at_voltage(v, v)[0].flow_relaxation_time() < dyn.STIFF_TIME
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PumpFlowWarning)
+        r = simulate(weak, v, 5.0, 0.7, 0.3, method="auto")
+        e = simulate(weak, v, 5.0, 0.7, 0.3, method="fast")
+    np.testing.assert_allclose(r.theta, e.theta, atol=1e-9)
+    np.testing.assert_allclose(r.phi, e.phi, rtol=1e-5, atol=1e-9)

@@ -198,8 +198,9 @@ class IdentifySection:
     duration_s: float = meta(6.0, "s", "simulated time of each drive", lo=0.1, hi=1000.0)
     rtol: float = meta(1e-5, doc="relative tolerance of the integrator in the search", lo=1e-12, hi=1e-2)
     output_rate_Hz: float = meta(100.0, "Hz", "samples per second of each run", lo=10.0, hi=1e4)
-    method: str = meta("fast", choices=("fast", "RK45"), doc="integrator: 'fast' (rom.integrate, RK45's method on "
-                       "plain floats) or SciPy's 'RK45'")
+    method: str = meta("auto", choices=("auto", "fast", "RK45", "LSODA"),
+                       doc="integrator: 'fast' (rom.integrate, RK45's method on plain floats), SciPy's 'RK45' or "
+                           "'LSODA', or 'auto' (LSODA where a flow-limited pump makes the ODE stiff, else 'fast')")
 
 
 @dataclass(frozen=True)
