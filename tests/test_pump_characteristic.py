@@ -172,3 +172,23 @@ def test_a_stored_three_state_memory_continues_with_more_states(coupled):
 def test_characteristic_needs_distinct_flows():
     with pytest.raises(ValueError):
         Characteristic.from_samples([1.0, 1.0], [0.0, 1.0], [1.0, 1.0])
+
+
+def test_time_averaged_samples_carry_their_interval_in_output_units():
+    """A time-averaged state's RMS and 95 % half-width reach the curve record in the unit of its averaged
+    quantity: the free state's Q per pair [mL/min] (m²/s × depth), the others' Δp per pair [Pa]."""
+    from ehdflow.config.units import ML_PER_MIN
+    from ehdflow.coupled.transient import TimeAverage
+    from ehdflow.pump.curve import _average_columns
+    from ehdflow.pump.pair import _sample
+
+    avg = TimeAverage(mean=2e-5, rms=3e-6, ci95=4e-7, t_start=1.0, t_end=3.0, windows=5, converged=True,
+                      steps=100, factorisations=2)
+    depth = 8e-3
+    free = _average_columns(_sample("free", 2e-5, 0.0, 1e-4, 1e-7, "time_averaged", avg), depth)
+    assert free["flow_rate_per_pair_mL_min_rms"] == pytest.approx(3e-6 * depth / ML_PER_MIN, rel=1e-12)
+    assert free["flow_rate_per_pair_mL_min_ci95"] == pytest.approx(4e-7 * depth / ML_PER_MIN, rel=1e-12)
+    assert free["average_window_s"] == [1.0, 3.0] and free["average_converged"] is True
+    blocked = _average_columns(_sample("blocked", 0.0, 50.0, 1e-4, 1e-7, "time_averaged", avg), depth)
+    assert blocked["pressure_rise_per_pair_Pa_ci95"] == pytest.approx(4e-7, rel=1e-12)
+    assert _average_columns(_sample("blocked", 0.0, 50.0, 1e-4, 1e-7, "steady_stable"), depth) == {}

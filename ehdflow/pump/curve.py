@@ -68,7 +68,8 @@ def _point_record(case, problem, pt, voltage) -> dict:
                             "flow_rate_per_pair_mL_min": c["flow_rate_m2_s"] * depth / ML_PER_MIN,
                             "pressure_rise_per_pair_Pa": c["pressure_rise_Pa"],
                             "electrical_power_per_pair_W": c["electrical_power_W_m"] * depth,
-                            "current_per_pair_uA": abs(c["current_A_m"]) * depth / UA}
+                            "current_per_pair_uA": abs(c["current_A_m"]) * depth / UA,
+                            **_average_columns(c, depth)}
                            for c in pt.characteristic_samples],
     }
 
@@ -161,3 +162,16 @@ def pump_rows(case, per_level, breakdown=None) -> list[dict]:
             row["breakdown_margin"], row["breakdown_verdict"] = margin, verdict
         rows.append(row)
     return rows
+
+
+def _average_columns(sample, depth) -> dict:
+    """A time-averaged state's RMS and 95 % half-width of its mean, in the unit of its averaged quantity
+    (the free state's flow per pair [mL/min], the others' pressure rise per pair [Pa]), and its window [s]."""
+    if "average_rms" not in sample:
+        return {}
+    if sample["branch"] == "free":
+        f, unit = depth / ML_PER_MIN, "flow_rate_per_pair_mL_min"
+    else:
+        f, unit = 1.0, "pressure_rise_per_pair_Pa"
+    return {f"{unit}_rms": sample["average_rms"] * f, f"{unit}_ci95": sample["average_ci95"] * f,
+            "average_window_s": sample["average_window_s"], "average_converged": sample["average_converged"]}

@@ -63,6 +63,9 @@ def characteristic_rows(case, rows) -> list[dict]:
                 "pressure_rise_factored_Pa": dp_pair * n_p * s.factor("pressure"),
                 "current_per_pair_uA": c["current_per_pair_uA"], "electrical_power_per_pair_W": p_el,
                 "hydraulic_power_per_pair_W": p_h, "efficiency": p_h / p_el if p_el > 0 else float("nan"),
+                # a time-averaged state: the RMS and 95 % half-width of its averaged quantity (Q for free, Δp else)
+                "average_rms": c.get("flow_rate_per_pair_mL_min_rms", c.get("pressure_rise_per_pair_Pa_rms", "")),
+                "average_ci95": c.get("flow_rate_per_pair_mL_min_ci95", c.get("pressure_rise_per_pair_Pa_ci95", "")),
             })
     return out
 

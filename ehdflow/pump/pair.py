@@ -153,10 +153,18 @@ def pair_pump_point(problem, case, voltage: float, model, state=None, log=None) 
                      characteristic_samples=samples)
 
 
-def _sample(branch, flow_rate, pressure_rise, power, current, flow_state) -> dict:
-    """One point of the Δp(Q) characteristic of a pair (SI per unit depth: m²/s, Pa, W/m, A/m)."""
-    return {"branch": branch, "flow_rate_m2_s": float(flow_rate), "pressure_rise_Pa": float(pressure_rise),
-            "electrical_power_W_m": float(power), "current_A_m": float(current), "flow_state": flow_state}
+def _sample(branch, flow_rate, pressure_rise, power, current, flow_state, average=None) -> dict:
+    """One point of the Δp(Q) characteristic of a pair (SI per unit depth: m²/s, Pa, W/m, A/m).
+
+    A time-averaged state (``average``, a ``coupled.transient.TimeAverage`` of its Q for the free state
+    and its Δp otherwise) adds the RMS fluctuation, the 95 % half-width of the mean and the window [s]."""
+    out = {"branch": branch, "flow_rate_m2_s": float(flow_rate), "pressure_rise_Pa": float(pressure_rise),
+           "electrical_power_W_m": float(power), "current_A_m": float(current), "flow_state": flow_state}
+    if average is not None:
+        out.update({"average_rms": float(average.rms), "average_ci95": float(average.ci95),
+                    "average_window_s": [float(average.t_start), float(average.t_end)],
+                    "average_converged": bool(average.converged)})
+    return out
 
 
 def _reynolds(case, q0: float) -> float:
@@ -222,8 +230,8 @@ def coupled_pump_point(problem, case, voltage: float, model, state=None, log=Non
     line_all = q0 * (1.0 - rises / dp0) if dp0 else np.full(rates.size, q0)
     dev_all = float(np.max(np.abs(rates - line_all)) / abs(q0)) if q0 else 0.0
     samples = [_sample(st.branch, st.flow_rate, 0.0 if st.branch == "free" else st.pressure_rise,
-                       st.power["electric_power_W_m"], st.power["emitter_current_A_m"], st.flow_state)
-               for st in ordered]
+                       st.power["electric_power_W_m"], st.power["emitter_current_A_m"], st.flow_state,
+                       st.average) for st in ordered]
     pc = PairCharacteristic(length=L, height=h, depth=problem.geometry.depth, free_flow_rate=q0,
                             blocked_pressure_rise=dp0, blocked_pressure_gradient=-dp0 / L,
                             pressure_rises=rises, flow_rates=rates, linearity_deviation=dev,
