@@ -132,7 +132,8 @@ def test_killed_parent_process_resumes(tmp_path):
     cache = tmp_path / "cache"
     script = tmp_path / "run.py"
     script.write_text(
-        "import json, sys\n"
+        "import json, signal, sys\n"
+        "signal.signal(signal.SIGINT, signal.default_int_handler)\n"
         "from ehdflow.sweep import Task, run_sweep\n"
         "from ehdflow.sweep.testing import counting_worker\n"
         "if __name__ == '__main__':\n"
@@ -247,13 +248,14 @@ def test_progress_goes_to_stream(tmp_path):
 def test_ctrl_c_keeps_records_and_reraises(tmp_path):
     """SIGINT to the process group (as a terminal sends it): exit 130 quickly, records kept, resumable.
 
-    Each task sleeps 1 s, so the six left after the first two records take 3 s on two workers: a
-    loaded machine cannot finish them before the signal arrives (0.3 s tasks once did, exit 0)."""
-    tasks = make_tasks(tmp_path, 8, {i: {"sleep": 1.0} for i in range(8)})
+    The script restores Python's SIGINT handler: a test run started in the background of a
+    non-interactive shell inherits SIGINT ignored, and the sweep would then finish (exit 0)."""
+    tasks = make_tasks(tmp_path, 8, {i: {"sleep": 0.3} for i in range(8)})
     cache = tmp_path / "cache"
     script = tmp_path / "run.py"
     script.write_text(
-        "import json, sys\n"
+        "import json, signal, sys\n"
+        "signal.signal(signal.SIGINT, signal.default_int_handler)\n"
         "from ehdflow.sweep import Task, run_sweep\n"
         "from ehdflow.sweep.testing import counting_worker\n"
         "if __name__ == '__main__':\n"
