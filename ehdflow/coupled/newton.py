@@ -133,7 +133,8 @@ def newton_steady(system, voltage, x0, tol=1e-9, max_iter=60, dtau0=1.0, newton_
         if pseudo:
             dtau *= min(20.0, max(1.0 / ratio, 1.5)) if ratio < 2.0 else 0.7
         x, R, r = xn, Rn, rn
-        _, J = system.evaluate(x, voltage)
+        if r > tol:
+            _, J = system.evaluate(x, voltage)
     info.factorisations += lin.factorisations - f0
     info.linear_time += lin.factor_time - tf0
     info.krylov_iterations += lin.krylov_iterations - k0

@@ -41,13 +41,10 @@ from ehdflow.coupled.transient import time_average
 from ehdflow.domain.problem import per_pair
 from ehdflow.errors import ConvergenceError
 
-BRANCHES = ("free", "loaded", "blocked")   # n = 3 (the states before the characteristic had more points)
 RAMP_START_V = 250.0   # a cold start below this voltage is direct; above, a ramp from it
 RAMP_FACTOR = 1.6
 PREDICTOR_RESIDUAL = 10.0  # a continuation step whose predictor's scaled residual exceeds this is halved first
 MATCHED = "loaded"    # the branch at Q = Q0/2
-Q_CONTINUATION = False  # True: prescribed-flow states start from their neighbour in Q at every voltage, not only the
-#                        first (measured on the coarse 1.2 mm pair at 1-3 kV: no fewer Newton steps overall)
 Q_START_DTAU = 1.0    # first pseudo-time step (in transit times) of a state started from its neighbour in Q
 
 
@@ -207,7 +204,7 @@ class CoupledPair:
     def steady(self, branch, voltage):
         """Steady state of ``branch`` at ``voltage`` [V] by continuation; returns (x, info)."""
         info = CoupledInfo()
-        start = self._q_neighbour(branch, voltage) if (Q_CONTINUATION or not self._mem(branch)) else None
+        start = self._q_neighbour(branch, voltage) if not self._mem(branch) else None
         if start is not None:
             try:                                   # between free and blocked: continuation in Q
                 x, info = self._newton(branch, voltage, start, info, dtau0=Q_START_DTAU)

@@ -67,11 +67,12 @@ def bdf2(system, voltage, x0, dt, n_steps, observe, x_prev=None, tol=1e-8, max_i
             xn = 2.0 * x - x_old                      # linear extrapolation as the predictor
         xn[n:ne] = np.maximum(xn[n:ne], 0.0)
         for it in range(1, max_iter + 1):
-            R, J = system.evaluate(xn, voltage)
+            R, _ = system.evaluate(xn, voltage, jacobian=False)
             R = R + coef * mass * xn - rhs_mass
             r = scaled_norm(R, scales)
             if r <= tol:
                 break
+            _, J = system.evaluate(xn, voltage)          # the Jacobian only when another iteration follows
             xn = xn + lin.solve((J + sp.diags(coef * mass)).tocsc(), -R, 1.0 / scales,
                                 system.unknown_scales(voltage, xn), rtol=max(min(1e-1, r), 0.3 * tol / r))
         else:
@@ -127,15 +128,16 @@ def time_average(system, voltage, x0, observe, dt, window, burn_in=2, min_window
                  solver="superlu", log=None, extras=None):
     """Integrate from ``x0`` and average ``observe`` over whole windows of length ``window`` [s].
 
-    ``extras(x) -> dict`` of floats, if given, is evaluated after every step and averaged over the
-    same windows (``TimeAverage.extras``)."""
+    ``extras(x) -> dict`` of floats, if given, is evaluated after every step of the averaged windows
+    (not the burn-in) and averaged over them (``TimeAverage.extras``)."""
     steps = max(2, int(round(window / dt)))
     samples = []
     if extras is not None:
         inner = observe
 
         def observe(y):
-            samples.append(extras(y))
+            if k >= burn_in:                  # the windows that are averaged (burn-in samples would be dropped)
+                samples.append(extras(y))
             return inner(y)
 
     t_max = (burn_in + 40) * window if t_max is None else t_max

@@ -134,12 +134,9 @@ def step_response(case, voltage: float, steps_per_transit: int = 20, on_transit_
     pair = CoupledPair(problem, case, model)
     sysm = pair._configure(voltage)
     sysm.set_closure("flow", 0.0)
-    L = problem.grid.length
     tt = sysm.charge.transit_time(voltage)
     dt = tt / steps_per_transit
-
-    def obs(x):
-        return -float(x[sysm.ig]) * L
+    obs = pair.observe("blocked")        # Δp per pair = −G × the pair length
 
     x_rest = sysm.pack(model.cold(sysm.charge, voltage))
     p_rest = 0.0

@@ -417,29 +417,6 @@ class ChargeSystem:
                 F = aL * qL - aR * qR
             yield s, spc, En, w, F, qL, qR
 
-    def face_states(self, x, voltage, un=None):
-        """Per species: (index, species, E·n, a_L, a_R, q_L, q_R) on every transport face (the two-point
-        exponentially fitted scheme only; ``face_fluxes`` serves both schemes).
-
-        The face field, the flux coefficients of the drift w = s K E·n + u·n and the densities either
-        side (the injection density on the emitter faces, 0 on other electrodes); F = a_L q_L − a_R q_R.
-        """
-        if self.scheme != "exponential_fitting":
-            raise ValueError(f"face_states: the {self.scheme!r} flux is not a two-point a_L q_L - a_R q_R; "
-                             "use face_fluxes")
-        n, f, k = self.n, self.faces, self.k
-        En = f.normal_field(x[:n], voltage)
-        nf = En.size
-        for s, spc in enumerate(self.species):
-            aL, aR, daL, daR = (np.empty(nf) for _ in range(4))
-            q = x[(s + 1) * n:(s + 2) * n]
-            w = spc.sign * spc.mobility * En + (0.0 if un is None else un)
-            k.face_coefficients(w, spc.diffusivity, f.h, f.area, aL, aR, daL, daR)
-            qb = self._boundary_density(s, En)[0]
-            qL = np.where(f.left >= 0, q[np.maximum(f.left, 0)], qb)
-            qR = np.where(f.right >= 0, q[np.maximum(f.right, 0)], qb)
-            yield s, spc, En, aL, aR, qL, qR
-
     def electrode_currents(self, x, voltage, un=None) -> dict:
         """Current from the liquid into each electrode tag [A/m] (Σ_k s_k F_k on its faces)."""
         f = self.faces
