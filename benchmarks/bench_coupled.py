@@ -65,12 +65,11 @@ def main(argv=None):
     for branch in ("free", "blocked"):
         pair.steady(branch, 0.9 * V)
     memory = {b: list(m) for b, m in pair.memory.items()}
-    what = pair._what("free")
-    factors = pair.system.linear_cache[what].lu          # the LU of the last Newton step at 0.9 V
+    factors = pair.linear("free").lu          # the LU of the last Newton step at 0.9 V
 
     def steady_point(max_krylov):
         pair.memory = {b: list(m) for b, m in memory.items()}
-        lin = pair.system.linear_cache[what] = ReusedFactorisation("superlu", max_krylov=max_krylov)
+        lin = pair._linear["free"] = ReusedFactorisation("superlu", max_krylov=max_krylov)
         lin.lu = factors
         x, info = pair.steady("free", V)
         return info, lin

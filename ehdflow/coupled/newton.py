@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 
-from ehdflow.coupled.linear import ReusedFactorisation, resolve
+from ehdflow.coupled.linear import ReusedFactorisation
 from ehdflow.errors import ConvergenceError
 
 
@@ -55,20 +55,15 @@ def newton_steady(system, voltage, x0, tol=1e-9, max_iter=60, dtau0=1.0, newton_
 
     ``start="newton"`` (a continuation predictor close to the solution) begins with plain Newton and a
     backtracking line search, and falls back to pseudo-time stepping if that stalls. Each linear
-    system is solved by ``linear`` (a ``ReusedFactorisation``; by default the one the system keeps
-    under the name ``what``, so a continuation reuses the last voltage's factors): GMRES
+    system is solved by ``linear`` (a ``ReusedFactorisation``, a new one if None; a continuation
+    passes its branch's, so it reuses the last voltage's factors): GMRES
     preconditioned by an earlier step's LU factors, to the forcing tolerance η = min(0.1, r) of
     the current scaled residual r (so Newton stays quadratic), but no tighter than ``tol`` needs,
     and a new factorisation only when that fails.
     """
     t0 = time.perf_counter()
     info = CoupledInfo() if info is None else info
-    if linear is None:                   # one factorisation per named solve sequence of this system
-        cache = system.__dict__.setdefault("linear_cache", {})
-        linear = cache.get(what)
-        if linear is None or linear.solver != resolve(solver):
-            linear = cache[what] = ReusedFactorisation(solver)
-    lin = linear
+    lin = ReusedFactorisation(solver) if linear is None else linear
     f0, tf0, k0 = lin.factorisations, lin.factor_time, lin.krylov_iterations
     ch = system.charge
     tt = ch.transit_time(voltage)

@@ -135,6 +135,7 @@ class CoupledPair:
             liq = self.case.liquid
             rho = liq.density_kg_m3 if self.case.flow.inertia else 0.0
             self.system = CoupledSystem(ch, ~self.problem.tags.fluid, rho, liq.viscosity_Pa_s)
+            self._linear = {}                  # factors belong to the system they factorised
             self.system.flow.convection_scheme = self.case.flow.convection_scheme  # [flow] convection_scheme
         return self.system
 
@@ -156,8 +157,7 @@ class CoupledPair:
             sysm.set_closure(*self._target(branch, V1))
             # the tangent on fresh factors of J(x₁), which then precondition the Newton steps: the same
             # arithmetic whether or not the run was resumed from a stored state (factors are not stored)
-            lin = sysm.__dict__.setdefault("linear_cache", {}).setdefault(self._what(branch),
-                                                                          ReusedFactorisation(self.solver))
+            lin = self.linear(branch)
             lin.reset()
             try:
                 x = x1 + voltage_tangent(sysm, x1, V1, lin) * (voltage - V1)
@@ -195,7 +195,16 @@ class CoupledPair:
         if dtau0 is None:
             dtau0 = 1.0 if self._mem(branch) else 0.01
         return newton_steady(sysm, voltage, x0, tol=self.tol, max_iter=self.max_iter, solver=self.solver,
-                             what=self._what(branch), info=info, start=start, dtau0=dtau0)
+                             what=self._what(branch), info=info, start=start, dtau0=dtau0,
+                             linear=self.linear(branch))
+
+    def linear(self, branch) -> ReusedFactorisation:
+        """The branch's linear solver, whose LU factors carry over from one Newton step, and one voltage,
+        to the next (not pickled: a stored state resumes with fresh factors)."""
+        cache = self.__dict__.setdefault("_linear", {})
+        if branch not in cache:
+            cache[branch] = ReusedFactorisation(self.solver)
+        return cache[branch]
 
     @staticmethod
     def _what(branch):
