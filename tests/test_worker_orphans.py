@@ -78,7 +78,8 @@ def test_workers_die_when_the_parent_is_killed(tmp_path):
 def test_the_watchdog_alone_ends_an_orphan(tmp_path):
     """Without the Linux parent-death signal (other platforms), the pid watchdog still ends the worker."""
     child_code = ("import os, sys\nfrom ehdflow.sweep.local import _watch_parent\n"
-                  "print(os.getpid(), flush=True)\n_watch_parent(os.getppid(), 0.05)\n")
+                  "ppid = os.getppid()\n"   # before the pid reaches the test, which then kills the parent
+                  "print(os.getpid(), flush=True)\n_watch_parent(ppid, 0.05)\n")
     parent_code = ("import subprocess, sys, time\n"
                    "c = subprocess.Popen([sys.executable, '-c', sys.argv[1]], stdout=sys.stdout)\n"
                    "time.sleep(60)\n")
