@@ -39,7 +39,9 @@ comparison. Each claim gives ok, its value and a violation (0 when met,
 else the distance past its tolerance in units of the tolerance).
 
 ``run_identify`` runs the samples through ehdflow.sweep (parallel, cached
-per sample, resumable, with progress) and writes ``identify.json`` (per-claim
+per sample, resumable, with progress; a sample's cache key holds the sha256
+of every pump file it reads, so a pump curve rewritten at the same path is
+recomputed, not reused) and writes ``identify.json`` (per-claim
 feasible fraction, the joint fraction, the best compromise, the conflicting
 pairs of claims and the unknowns that separate them), ``samples.csv`` (every
 sample, unknowns in file units, each claim's verdict and value) and
@@ -375,11 +377,36 @@ def evaluate(raw: dict, base_dir: str, claims: ClaimsSection, duration: float, r
     return {"valid": True, "screens": scr, "claims": verdicts, "runs": runs}
 
 
+def pump_files(raw: dict, base_dir: str, memo: dict | None = None) -> dict:
+    """{file: sha256 or None (absent)} of every pump file the robot ``raw`` reads (``rom.pump.pump_inputs``:
+    the curve of ``pump.table``, the files beside it, ``pump.response``; relative paths from ``base_dir`` as
+    ``rom.params`` resolves them); {} for a polynomial pump, which reads none."""
+    from rom.pump import pump_input_digests
+
+    pump = raw.get("pump") or {}
+    if pump.get("source", "polynomial") != "table" or not pump.get("table"):
+        return {}
+
+    def at(p):
+        p = Path(p)
+        return p if p.is_absolute() else Path(base_dir) / p
+
+    return pump_input_digests(at(pump["table"]), at(pump["response"]) if pump.get("response") else None, memo)
+
+
 def identify_worker(payload: dict, cache_dir: str) -> dict:
-    """ehdflow.sweep worker: one sample (payload: raw, base_dir, claims, duration_s, rtol, output_rate_Hz)."""
+    """ehdflow.sweep worker: one sample (payload: raw, base_dir, claims, duration_s, rtol, output_rate_Hz,
+    pump_files). A pump file whose content is not the one the task was keyed by (it changed after the tasks
+    were made) fails the sample rather than storing a result under the wrong key."""
     claims = build_section(ClaimsSection, "claims", payload["claims"])
     out = evaluate(payload["raw"], payload["base_dir"], claims, payload["duration_s"], payload["rtol"],
                    payload["output_rate_Hz"], payload.get("method", "auto"))
+    expected = payload.get("pump_files", {})
+    now = pump_files(payload["raw"], payload["base_dir"])
+    if now != expected:
+        changed = sorted(f for f in set(now) | set(expected) if now.get(f) != expected.get(f))
+        raise CaseError("pump file", ", ".join(changed), "unchanged while identify runs",
+                        hint="it was rewritten during the run; run identify again")
     out["values"] = payload["values"]
     return out
 
@@ -394,19 +421,23 @@ def _claims_dict(claims) -> dict:
 
 
 def tasks_for(spec: IdentifySpec, samples: list):
-    """One ehdflow.sweep Task per sample (keyed by the robot dict, the claims and the run settings)."""
+    """One ehdflow.sweep Task per sample, keyed by the robot dict, the content (sha256) of every pump file it
+    reads (``pump_files``: the dict names a file by its path only, so a curve rewritten in place must change
+    the key of exactly the samples that read it), the claims and the run settings."""
     from ehdflow._version import __version__
     from ehdflow.sweep import Task, task_key
 
     s = spec.search
     claims = _claims_dict(spec.claims)
-    tasks = []
+    tasks, memo = [], {}
     for i, values in enumerate(samples):
         raw = robot_dict(spec.robot_raw, values)
+        files = pump_files(raw, spec.robot_dir, memo)
         payload = {"raw": raw, "base_dir": spec.robot_dir, "claims": claims, "duration_s": s.duration_s,
-                   "rtol": s.rtol, "output_rate_Hz": s.output_rate_Hz, "method": s.method, "values": values}
+                   "rtol": s.rtol, "output_rate_Hz": s.output_rate_Hz, "method": s.method, "values": values,
+                   "pump_files": files}
         key = task_key("ring-identify", __version__, raw, spec.robot_dir, claims, s.duration_s, s.rtol,
-                       s.output_rate_Hz, s.method)
+                       s.output_rate_Hz, s.method, *((files,) if files else ()))  # polynomial: keys as before
         tasks.append(Task(key, f"sample {i}", payload))
     return tasks
 

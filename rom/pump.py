@@ -207,6 +207,39 @@ def _resolve(path: Path, key: str) -> tuple:
     return (sib if path.name == "pump_curve.csv" and sib.is_file() else None), path
 
 
+def pump_inputs(path, response=None) -> tuple:
+    """Every file ``load_pump_file(path, response=response)`` may read, present or not (a file that appears
+    can change the curve as much as one that changes): the curve (``pump_curve.json`` and ``pump_curve.csv`` of a
+    folder, the JSON beside an ehdflow ``pump_curve.csv``), ``pump_characteristic.csv`` beside it, and the
+    response file (``response``, else ``pump_response.json`` beside the curve). Absolute paths, no duplicates."""
+    path = Path(path).absolute()
+    if path.is_dir():
+        folder, files = path, [path / "pump_curve.json", path / "pump_curve.csv"]
+    else:
+        folder, files = path.parent, [path]
+        if path.suffix.lower() != ".json" and path.name == "pump_curve.csv":
+            files.append(path.with_name("pump_curve.json"))
+    files.append(folder / CHARACTERISTIC_CSV)
+    files.append(Path(response).absolute() if response else folder / RESPONSE_JSON)
+    return tuple(dict.fromkeys(files))
+
+
+def pump_input_digests(path, response=None, memo: dict | None = None) -> dict:
+    """{file: sha256 hex of its bytes, or None when absent} of ``pump_inputs(path, response)``: what a cache key
+    of a result computed from this pump needs (the path names a file, the digest its content).
+
+    ``memo``: a dict kept across calls so that a file named by many samples is read once."""
+    from ehdflow.io.atomic import file_digest
+
+    memo = {} if memo is None else memo
+    out = {}
+    for f in pump_inputs(path, response):
+        if f not in memo:
+            memo[f] = file_digest(f) if f.is_file() else None
+        out[str(f)] = memo[f]
+    return out
+
+
 def _read_json(path: Path, key: str) -> dict:
     try:
         return json.loads(path.read_text())

@@ -198,18 +198,11 @@ def identify_robot(spec, pump_file):
 def _identify(out: Path, pump_file, samples: int, workers, log, progress: bool):
     """Step 5: the claims on the robot as it is (``nominal``) and the search over the unknowns (``summary``,
     None when ``samples`` is 0). Returns (spec, nominal, summary)."""
-    import hashlib
-
-    from ehdflow.io.atomic import write_text_atomic
     from rom.identify import evaluate, load_spec, run_identify
 
-    # identify caches each sample by its robot dict, which names the pump file, not its content: a copy in a
-    # folder named by the content's hash keeps a rerun into the same out_dir from reusing stale samples
-    text = Path(pump_file).read_text(encoding="utf-8")
-    digest = hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
-    pump_copy = out / "identify" / "pump" / digest / "pump_curve.json"
-    write_text_atomic(pump_copy, text)
-    spec = identify_robot(load_spec(shipped(IDENTIFY_SPEC)), pump_copy)
+    # identify keys each sample's cache entry by the content of the pump files it reads (rom.identify.tasks_for):
+    # a rerun with a recalibrated curve at the same path recomputes, an unchanged one resumes
+    spec = identify_robot(load_spec(shipped(IDENTIFY_SPEC)), pump_file)
     log(f"[5/5] robot claims: the model as it is, then ring identify over {samples} samples")
     s = spec.search
     nominal = evaluate(spec.robot_raw, spec.robot_dir, spec.claims, s.duration_s, s.rtol, s.output_rate_Hz,
