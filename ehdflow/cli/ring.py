@@ -21,14 +21,18 @@ from ehdflow.config.units import KV
 from ehdflow.errors import CaseError
 from rom.params import PAPER_ROBOT, load_params
 
+#: default --out of each study sub-command: one folder each, so that running one after another keeps both
+#: (a run into a folder removes the files of the previous run there, ehdflow.io.outputs)
+DEFAULT_OUT = {cmd: f"out/ring/{cmd}" for cmd in ("simulate", "duty-sweep", "regime-map", "fill-sweep")}
+
 EXAMPLES = {
     "simulate": "example: ehdflow ring simulate --voltage-kV 4.5 --frequency-Hz 5 "
-                "--duty 0.7 --duration-s 20 --out out/ring",
+                "--duty 0.7 --duration-s 20 --out out/ring/simulate",
     "duty-sweep": "example: ehdflow ring duty-sweep --voltage-kV 4.5 --frequency-Hz 5 "
-                  "--points 19 --out out/ring",
+                  "--points 19 --out out/ring/duty-sweep",
     "regime-map": "example: ehdflow ring regime-map --voltages-kV 2 6 9 "
-                  "--duties 0.1 0.9 9 --out out/ring",
-    "fill-sweep": "example: ehdflow ring fill-sweep --voltage-kV 5 --out out/ring",
+                  "--duties 0.1 0.9 9 --out out/ring/regime-map",
+    "fill-sweep": "example: ehdflow ring fill-sweep --voltage-kV 5 --out out/ring/fill-sweep",
     "pump-response": "example: ehdflow ring pump-response cases/paper_pump_injection.toml --voltages-kV 1 2 "
                      "--set grid.h_min_mm=0.03 --set grid.h_max_mm=0.2 --out out/pump_curve",
     "identify": "example: ehdflow ring identify --spec cases/ring/identify_paper.toml --samples 200 "
@@ -36,7 +40,7 @@ EXAMPLES = {
 }
 
 
-def _common(p):
+def _common(p, command: str):
     p.add_argument("--params", default=str(PAPER_ROBOT), metavar="TOML",
                    help="robot case file (default: the shipped paper robot)")
     p.add_argument("--pump-table", default=None, metavar="FILE",
@@ -49,7 +53,8 @@ def _common(p):
     p.add_argument("--pump-response", default=None, metavar="JSON",
                    help="pump_response.json of `ehdflow ring pump-response` (default: pump.response, or the one "
                         "beside the pump curve; else the fallback pump.response_time_ms)")
-    p.add_argument("--out", default="out/ring", metavar="DIR", help="output directory")
+    p.add_argument("--out", default=DEFAULT_OUT[command], metavar="DIR",
+                   help="output directory (default: %(default)s)")
     add_quiet_option(p)
     add_figure_option(p)
 
@@ -260,7 +265,7 @@ def add_ring_parser(subparsers):
 
     p = sub.add_parser("simulate", help="time response under a square-wave drive",
                        epilog=EXAMPLES["simulate"], formatter_class=fmt)
-    _common(p)
+    _common(p, "simulate")
     p.add_argument("--voltage-kV", type=float, default=None, help="drive amplitude [kV]")
     p.add_argument("--frequency-Hz", type=float, default=None, help="drive frequency [Hz]")
     p.add_argument("--duty", type=float, default=None, help="duty in (0, 1]")
@@ -270,7 +275,7 @@ def add_ring_parser(subparsers):
 
     p = sub.add_parser("duty-sweep", help="mean angular velocity vs duty (Fig. 9a)",
                        epilog=EXAMPLES["duty-sweep"], formatter_class=fmt)
-    _common(p)
+    _common(p, "duty-sweep")
     p.add_argument("--voltage-kV", type=float, default=4.5)
     p.add_argument("--frequency-Hz", type=float, default=5.0)
     p.add_argument("--min-duty", type=float, default=0.05)
@@ -281,7 +286,7 @@ def add_ring_parser(subparsers):
 
     p = sub.add_parser("regime-map", help="stuck / creep / sway / roll over voltage and duty",
                        epilog=EXAMPLES["regime-map"], formatter_class=fmt)
-    _common(p)
+    _common(p, "regime-map")
     p.add_argument("--voltages-kV", type=float, nargs=3, default=[2.0, 6.0, 9],
                    metavar=("FIRST", "LAST", "N"))
     p.add_argument("--duties", type=float, nargs=3, default=[0.1, 0.9, 9],
@@ -292,7 +297,7 @@ def add_ring_parser(subparsers):
 
     p = sub.add_parser("fill-sweep", help="static lift vs fill volume (Fig. 7)",
                        epilog=EXAMPLES["fill-sweep"], formatter_class=fmt)
-    _common(p)
+    _common(p, "fill-sweep")
     p.add_argument("--voltage-kV", type=float, default=5.0)
     p.add_argument("--volumes-mL", type=float, nargs=3, default=[0.3, 1.6, 27],
                    metavar=("FIRST", "LAST", "N"))
