@@ -301,3 +301,20 @@ def test_continuation_does_not_depend_on_the_voltage_step(branch):
         cs = pair.system
         out.append(cs.flow_rate(x) if branch == "free" else float(x[cs.ig]))
     assert out[1] == pytest.approx(out[0], rel=1e-6)
+
+
+def test_residual_depends_on_the_voltage_it_is_evaluated_at_not_the_configured_one():
+    """The constant injection law q₀ = C ε V/d² enters the residual at the voltage of the evaluation:
+    a system configured at 1 kV and evaluated at 1.5 kV gives the residual of one configured at
+    1.5 kV. (Before, q₀ was frozen at the configured voltage, so the continuation tangent
+    J dx/dV = −∂R/∂V lacked dq₀/dV and the predictor's error grew linearly in ΔV.)"""
+    case, problem, model, cs, x = _system()
+    ch = model._system(problem, case, 1000.0)
+    R_configured_low = ch.evaluate(x[cs.sl_e], 1500.0, jacobian=False)[0]
+    ch = model._system(problem, case, 1500.0)
+    R_configured_here = ch.evaluate(x[cs.sl_e], 1500.0, jacobian=False)[0]
+    assert np.array_equal(R_configured_low, R_configured_here)
+    # and the injected density is C ε V/d² at the evaluated voltage
+    qb = ch._boundary_density(0, ch.faces.normal_field(x[:ch.n], 1500.0), 1500.0)[0]
+    C, eps, d = case.charge.injection_strength_C, ch.eps, ch.length
+    assert qb.max() == pytest.approx(C * eps * 1500.0 / d ** 2, rel=1e-14)

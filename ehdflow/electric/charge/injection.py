@@ -25,14 +25,27 @@ def schottky_coefficient(permittivity: float, temperature: float) -> float:
 
 
 class ConstantInjection:
+    """q₀ fixed [C/m³], or, with ``per_volt`` [C/(m³·V)], q₀ = ``per_volt`` |V| at the applied voltage.
+
+    The second form (C ε/d² per volt) makes the residual's voltage dependence explicit: a system
+    configured at one voltage and evaluated at another injects the density of the voltage it is
+    evaluated at, so the continuation tangent ∂R/∂V includes dq₀/dV."""
+
     name = "constant"
 
-    def __init__(self, q0: float):
-        self.q0 = float(q0)
+    def __init__(self, q0: float, per_volt: float | None = None):
+        self.q0, self.per_volt = float(q0), per_volt
 
     def __call__(self, E):
         E = np.asarray(E, dtype=float)
         return np.full(E.shape, self.q0), np.zeros(E.shape)
+
+    def at(self, E, voltage: float):
+        """(q₀, dq₀/dE) at the applied ``voltage`` [V]."""
+        if self.per_volt is None:
+            return self(E)
+        E = np.asarray(E, dtype=float)
+        return np.full(E.shape, self.per_volt * abs(voltage)), np.zeros(E.shape)
 
 
 class SchottkyInjection:
@@ -69,9 +82,10 @@ def make_law(section, permittivity: float, temperature: float, voltage: float, g
     """The injection law of a ``[charge]`` section at ``voltage`` [V] for gap ``gap`` [m]."""
     name = section.injection_law
     if name == "constant":
-        q0 = section.q0_C_m3 if section.q0_C_m3 > 0 else \
-            section.injection_strength_C * permittivity * abs(voltage) / gap ** 2
-        return ConstantInjection(q0)
+        if section.q0_C_m3 > 0:
+            return ConstantInjection(section.q0_C_m3)
+        per_volt = section.injection_strength_C * permittivity / gap ** 2
+        return ConstantInjection(per_volt * abs(voltage), per_volt=per_volt)
     if name == "schottky":
         return SchottkyInjection(section.injection_q_ref_C_m3, section.injection_E_ref_V_m,
                                  section.injection_onset_V_m, schottky_coefficient(permittivity, temperature))

@@ -154,7 +154,7 @@ class ChargeSystem:
             w = spc.sign * spc.mobility * En
             if un is not None:
                 w = w + un
-            qb, dqb = self._boundary_density(s, En)
+            qb, dqb = self._boundary_density(s, En, voltage)
             qL = np.where(f.left >= 0, qs[s][np.maximum(f.left, 0)], qb)
             qR = np.where(f.right >= 0, qs[s][np.maximum(f.right, 0)], qb)
             if self.scheme == "tvd":
@@ -219,8 +219,9 @@ class ChargeSystem:
             return R, J, Jw
         return R, J
 
-    def _boundary_density(self, s, En):
-        """(q_b, dq_b/dE_in) on every face: the injection law on the injecting electrode of species ``s``."""
+    def _boundary_density(self, s, En, voltage):
+        """(q_b, dq_b/dE_in) on every face: the injection law on the injecting electrode of species ``s``
+        at the applied ``voltage`` [V] (a law with ``at(E, V)`` depends on V itself, not only through E)."""
         f = self.faces
         nf = En.size
         qb = np.zeros(nf)
@@ -228,7 +229,8 @@ class ChargeSystem:
         if s in self.injection:
             tag, law = self.injection[s]
             m = f.tag == tag
-            qb[m], dqb[m] = law(f.into_liquid[m] * En[m])
+            E_in = f.into_liquid[m] * En[m]
+            qb[m], dqb[m] = law.at(E_in, voltage) if hasattr(law, "at") else law(E_in)
         return qb, dqb
 
     def _tvd_fluxes(self, w, D, qL, qR, voltage):
@@ -406,7 +408,7 @@ class ChargeSystem:
         for s, spc in enumerate(self.species):
             q = x[(s + 1) * n:(s + 2) * n]
             w = spc.sign * spc.mobility * En + (0.0 if un is None else un)
-            qb = self._boundary_density(s, En)[0]
+            qb = self._boundary_density(s, En, voltage)[0]
             qL = np.where(f.left >= 0, q[np.maximum(f.left, 0)], qb)
             qR = np.where(f.right >= 0, q[np.maximum(f.right, 0)], qb)
             if self.scheme == "tvd":
