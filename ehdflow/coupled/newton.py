@@ -44,17 +44,24 @@ def scaled_norm(R, scales) -> float:
     return float(np.max(np.abs(R / scales)))
 
 
+#: with ``fail_fast``, plain Newton gives up when two steps reduce the residual by less than this factor
+STALL_RATIO = 0.25
+#: largest forcing tolerance η of a Newton step's linear solve (η = min(FORCING_MAX, r))
+FORCING_MAX = 1e-1
+
 NEWTON_HINT = ("a smaller [pump] voltage_step_kV (shorter continuation steps), a larger [solver] max_nonlinear, "
                "or a finer grid ([grid] h_min_mm, h_max_mm) if the cell Péclet number is large")
 
 
 def newton_steady(system, voltage, x0, tol=1e-9, max_iter=60, dtau0=1.0, newton_switch=1e-4,
                   growth_limit=10.0, solver="auto", what="coupled Newton", info=None, debug=False,
-                  start="pseudo", linear=None):
+                  start="pseudo", linear=None, fail_fast=False):
     """Steady state of ``system`` at ``voltage`` [V] from ``x0``; returns (x, CoupledInfo).
 
     ``start="newton"`` (a continuation predictor close to the solution) begins with plain Newton and a
-    backtracking line search, and falls back to pseudo-time stepping if that stalls. Each linear
+    backtracking line search, and falls back to pseudo-time stepping if that stalls (with
+    ``fail_fast`` it gives up instead, also when two steps cut the residual by less than
+    ``STALL_RATIO``: the caller, a continuation, shortens its step). Each linear
     system is solved by ``linear`` (a ``ReusedFactorisation``, a new one if None; a continuation
     passes its branch's, so it reuses the last voltage's factors): GMRES
     preconditioned by an earlier step's LU factors, to the forcing tolerance η = min(0.1, r) of
@@ -92,7 +99,7 @@ def newton_steady(system, voltage, x0, tol=1e-9, max_iter=60, dtau0=1.0, newton_
         try:
             f_before = lin.factorisations
             dx = lin.solve(A, -R, 1.0 / scales, system.unknown_scales(voltage, x),
-                           rtol=1e-1 if pseudo else max(min(1e-1, r), 0.3 * tol / r),
+                           rtol=1e-1 if pseudo else max(min(FORCING_MAX, r), 0.3 * tol / r),
                            reuse=reuse or (factored_at is None and not pseudo))
             if lin.factorisations > f_before:
                 factored_at = key
@@ -116,8 +123,13 @@ def newton_steady(system, voltage, x0, tol=1e-9, max_iter=60, dtau0=1.0, newton_
             print(it, f"{dtau / tt:.2e}", "pseudo" if pseudo else "newton", f"{rn:.2e}",
                   f"fact {lin.factorisations} krylov {lin.krylov_iterations}",
                   {k: f"{v:.1e}" for k, v in block_norms(system, Rn, scales).items()})
+        stalled = fail_fast and not pseudo and it >= 4 and rn > STALL_RATIO * info.residuals[-3]
+        if stalled:
+            break                                # converging too slowly: the caller takes a shorter step
         if not ok:
             if not pseudo:
+                if fail_fast:
+                    break                        # outside Newton's basin: the caller takes a shorter step
                 newton_switch = r / 10.0         # Newton was too bold here: back to pseudo-time
             else:
                 dtau *= 0.1

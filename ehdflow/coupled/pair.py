@@ -43,7 +43,14 @@ from ehdflow.errors import ConvergenceError
 
 RAMP_START_V = 250.0   # a cold start below this voltage is direct; above, a ramp from it
 RAMP_FACTOR = 1.6
-PREDICTOR_RESIDUAL = 10.0  # a continuation step whose predictor's scaled residual exceeds this is halved first
+# A continuation step whose predictor's scaled residual exceeds this is halved first. It is large because
+# that residual is dominated by the cells at a space-charge-limited emitter: the face field there is nearly
+# zero, and the exponentially fitted flux changes regime over a potential drop of k_B T/e (25 mV), so the
+# predictor's error there grows like ΔV rather than ΔV² while Newton still converges from it (1.2 mm pump,
+# shipped grid: from 2.9e3 at a 500 V step, in 8–10 iterations).
+PREDICTOR_RESIDUAL = 3.0e3
+MAX_HALVINGS = 5      # of one continuation step, before pseudo-time stepping from the predictor
+EASY_NEWTON, HARD_NEWTON = 9, 14   # Newton iterations after which the next continuation sub-step doubles / halves
 MATCHED = "loaded"    # the branch at Q = Q0/2
 Q_START_DTAU = 1.0    # first pseudo-time step (in transit times) of a state started from its neighbour in Q
 
@@ -93,7 +100,7 @@ class CoupledPair:
         self.tol, self.max_iter = min(s.nonlinear_tol, 1e-8), max(s.max_nonlinear, 40)
 
     # ---- pickling: a stored continuation state is the branches' memory, not the solver objects ----
-    _KEEP = ("memory", "solver", "check_stability", "average", "rel_ci", "tol", "max_iter", "_q0")
+    _KEEP = ("memory", "solver", "check_stability", "average", "rel_ci", "tol", "max_iter", "_q0", "_dv")
 
     def __getstate__(self):
         return {k: self.__dict__[k] for k in self._KEEP if k in self.__dict__}
@@ -136,6 +143,7 @@ class CoupledPair:
             rho = liq.density_kg_m3 if self.case.flow.inertia else 0.0
             self.system = CoupledSystem(ch, ~self.problem.tags.fluid, rho, liq.viscosity_Pa_s)
             self._linear = {}                  # factors belong to the system they factorised
+            self._tangents = {}
             self.system.flow.convection_scheme = self.case.flow.convection_scheme  # [flow] convection_scheme
         return self.system
 
@@ -153,19 +161,12 @@ class CoupledPair:
         ch = self.system.charge
         if mem[-1][0] != voltage:
             V1, x1 = mem[-1]
-            sysm = self.system
-            sysm.set_closure(*self._target(branch, V1))
-            # the tangent on fresh factors of J(x₁), which then precondition the Newton steps: the same
-            # arithmetic whether or not the run was resumed from a stored state (factors are not stored)
-            lin = self.linear(branch)
-            lin.reset()
-            try:
-                x = x1 + voltage_tangent(sysm, x1, V1, lin) * (voltage - V1)
-            except (RuntimeError, ValueError):
-                x = None
-            if x is not None and np.all(np.isfinite(x)):
-                x[ch.n:ch.nvar] = np.maximum(x[ch.n:ch.nvar], 0.0)
-                return x
+            t = self._tangent(branch, V1, x1)
+            if t is not None:
+                x = x1 + t * (voltage - V1)
+                if np.all(np.isfinite(x)):
+                    x[ch.n:ch.nvar] = np.maximum(x[ch.n:ch.nvar], 0.0)
+                    return x
         if len(mem) == 1 or mem[-1][0] == mem[-2][0]:
             V1, x1 = mem[-1]
             x = x1.copy()
@@ -175,6 +176,29 @@ class CoupledPair:
         x = x1 + (x1 - x0) * (voltage - V1) / (V1 - V0)
         x[ch.n:ch.nvar] = np.maximum(x[ch.n:ch.nvar], 0.0)
         return x
+
+    def _tangent(self, branch, V1, x1):
+        """dx/dV at the branch's last solution (V₁, x₁), solved on fresh LU factors of J(x₁), which then
+        precondition the next Newton steps. The tangent and those factors are kept until the branch
+        moves on, so the predictors of shorter trial steps from the same point cost no factorisation;
+        the arithmetic is the same whether or not a run was resumed from a stored state (factors are
+        not stored, and a fresh factorisation of the same matrix gives the same factors)."""
+        lin = self.linear(branch)
+        cache = self.__dict__.setdefault("_tangents", {})
+        hit = cache.get(branch)
+        if hit is not None and hit[0] == V1 and hit[1] is x1:
+            lin.lu = hit[3]
+            return hit[2]
+        sysm = self.system
+        sysm.set_closure(*self._target(branch, V1))
+        lin.reset()
+        try:
+            t = voltage_tangent(sysm, x1, V1, lin)
+        except (RuntimeError, ValueError):
+            cache.pop(branch, None)
+            return None
+        cache[branch] = (V1, x1, t, lin.lu)
+        return t
 
     def _remember(self, branch, voltage, x):
         mem = self._mem(branch)
@@ -189,14 +213,14 @@ class CoupledPair:
         return "flow", self.fractions[branch] * self._q0
 
     # ---- one branch at one voltage -----------------------------------------
-    def _newton(self, branch, voltage, x0, info, start="pseudo", dtau0=None):
+    def _newton(self, branch, voltage, x0, info, start="pseudo", dtau0=None, fail_fast=False):
         sysm = self._configure(voltage)
         sysm.set_closure(*self._target(branch, voltage))
         if dtau0 is None:
             dtau0 = 1.0 if self._mem(branch) else 0.01
         return newton_steady(sysm, voltage, x0, tol=self.tol, max_iter=self.max_iter, solver=self.solver,
                              what=self._what(branch), info=info, start=start, dtau0=dtau0,
-                             linear=self.linear(branch))
+                             linear=self.linear(branch), fail_fast=fail_fast)
 
     def linear(self, branch) -> ReusedFactorisation:
         """The branch's linear solver, whose LU factors carry over from one Newton step, and one voltage,
@@ -253,23 +277,45 @@ class CoupledPair:
         R, _ = sysm.evaluate(sysm.project_closure(x0), voltage, jacobian=False)
         return scaled_norm(R, sysm.scales(voltage))
 
-    def _step(self, branch, voltage, info, depth=0):
-        self._configure(voltage)
-        x0 = self._predict(branch, voltage)
-        last_V = self._mem(branch)[-1][0]
-        if depth < 4 and abs(voltage - last_V) > 1e-3 * abs(voltage) \
-                and not self._predictor_residual(branch, voltage, x0) <= PREDICTOR_RESIDUAL:
-            self._step(branch, 0.5 * (last_V + voltage), info, depth + 1)   # too far for the predictor
-            x0 = self._predict(branch, voltage)
-        try:          # plain Newton from the tangent predictor; it falls back to pseudo-time if it stalls
-            x, info = self._newton(branch, voltage, x0, info, start="newton")
-        except ConvergenceError:
-            last_V = self._mem(branch)[-1][0]
-            if depth >= 4 or abs(voltage - last_V) < 1e-3 * abs(voltage):
-                raise
-            self._step(branch, 0.5 * (last_V + voltage), info, depth + 1)   # halve the voltage step
-            x, info = self._newton(branch, voltage, self._predict(branch, voltage), info)
-        self._remember(branch, voltage, x)
+    def _step(self, branch, voltage, info):
+        """Continue ``branch`` from its last solution to ``voltage`` [V] in adaptive sub-steps.
+
+        Each sub-step is plain Newton from the tangent predictor. A sub-step is halved first while its
+        predictor's scaled residual exceeds ``PREDICTOR_RESIDUAL``, and again when its Newton leaves its
+        basin or stalls (it then gives up at once). The next sub-step doubles after an easy solve
+        (≤ ``EASY_NEWTON`` iterations) and halves after a hard one (> ``HARD_NEWTON``); the branch keeps
+        its step for the next voltage (stored with the continuation state, so a resumed sweep walks the
+        same path). A sub-step of 1/2**``MAX_HALVINGS`` of the requested one that still fails is solved by
+        pseudo-time stepping from its predictor, the last resort.
+        """
+        mem = self._mem(branch)
+        span = voltage - mem[-1][0]
+        steps = self.__dict__.setdefault("_dv", {})
+        dv = min(abs(steps.get(branch, span)), abs(span))
+        min_dv = abs(span) / 2 ** MAX_HALVINGS
+        x = mem[-1][1]
+        while abs(voltage - mem[-1][0]) > 1e-9 * abs(voltage):
+            V1 = mem[-1][0]
+            rest = voltage - V1
+            step = rest if abs(rest) <= 1.25 * dv else np.copysign(dv, rest)   # no sliver of a last step
+            V = V1 + step
+            self._configure(V)
+            x0 = self._predict(branch, V)
+            splittable = abs(step) > min_dv * (1 + 1e-9)
+            if splittable and not self._predictor_residual(branch, V, x0) <= PREDICTOR_RESIDUAL:
+                dv = 0.5 * abs(step)                 # too far for the predictor
+                continue
+            try:
+                x, info = self._newton(branch, V, x0, info, start="newton", fail_fast=splittable)
+            except ConvergenceError:
+                if splittable:
+                    dv = 0.5 * abs(step)             # Newton left its basin: halve the sub-step
+                    continue
+                x, info = self._newton(branch, V, self._predict(branch, V), info)
+            self._remember(branch, V, x)
+            its = info.iterations                    # of this sub-step's (last) Newton solve
+            dv = abs(step) * (2.0 if its <= EASY_NEWTON else 0.5 if its > HARD_NEWTON else 1.0)
+        steps[branch] = dv
         return x, info
 
     # ---- a whole point ------------------------------------------------------
