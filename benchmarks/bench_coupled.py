@@ -6,6 +6,7 @@ h_min 0.05 mm, h_max 0.4 mm) and prints medians and ratios:
 - a steady coupled state from a continuation start (the state at 0.9 V and
   its LU factors): GMRES on the reused factors against a new LU every step,
   with Newton steps, factorisations and GMRES iterations;
+- the curve's next voltage (V → V + ``--step-kV``) on the free branch;
 - the Picard path (alternating charge and flow solves, relaxation 0.5) at the
   same settings, which on HFE-7300 usually does not converge: its time to
   ``flow.max_coupling`` iterations is reported with its last change;
@@ -53,6 +54,7 @@ def main(argv=None):
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--voltage-kV", type=float, default=1.0)
     ap.add_argument("--picard-iterations", type=int, default=20)
+    ap.add_argument("--step-kV", type=float, default=1.0, help="voltage step of the 'next voltage' timing")
     a = ap.parse_args(argv)
     over = ["grid.h_min_mm=0.05", "grid.h_max_mm=0.4"] if a.coarse else []
     case = load_case(CASE, over)
@@ -69,6 +71,7 @@ def main(argv=None):
 
     def steady_point(max_krylov):
         pair.memory = {b: list(m) for b, m in memory.items()}
+        pair._dv, pair._tangents = {}, {}          # no step or tangent carried over from a repeat
         lin = pair._linear["free"] = ReusedFactorisation("superlu", max_krylov=max_krylov)
         lin.lu = factors
         x, info = pair.steady("free", V)
@@ -83,6 +86,17 @@ def main(argv=None):
               f"{lin.krylov_iterations} GMRES iterations")
     t_newton = results["GMRES on reused LU factors"]
     print(f"ratio new-LU-every-step / reused factors: {results['a new LU every step'] / t_newton:.2f}")
+
+    def next_voltage():
+        pair.memory = {b: list(m) for b, m in memory.items()}
+        pair._dv, pair._tangents = {}, {}
+        pair._linear["free"] = ReusedFactorisation("superlu")
+        pair.steady("free", V)
+        return pair.steady("free", V + a.step_kV * 1e3)
+
+    t_next, (_, info) = _median(next_voltage, a.repeat)
+    print(f"the curve's next voltage, {a.voltage_kV:g} → {a.voltage_kV + a.step_kV:g} kV on the free branch "
+          f"(adaptive sub-steps, the 0.9 V → V step included): {t_next:.2f} s")
 
     cp = load_case(CASE, [*over, "flow.coupling='picard'", f"flow.max_coupling={a.picard_iterations}"])
 
