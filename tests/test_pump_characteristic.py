@@ -192,3 +192,21 @@ def test_time_averaged_samples_carry_their_interval_in_output_units():
     blocked = _average_columns(_sample("blocked", 0.0, 50.0, 1e-4, 1e-7, "time_averaged", avg), depth)
     assert blocked["pressure_rise_per_pair_Pa_ci95"] == pytest.approx(4e-7, rel=1e-12)
     assert _average_columns(_sample("blocked", 0.0, 50.0, 1e-4, 1e-7, "steady_stable"), depth) == {}
+
+
+def test_states_continued_in_q_equal_the_states_continued_in_voltage():
+    """At 1 kV on the coarse grid, where the states are unique, the prescribed-flow and blocked states
+    continued in Q from their neighbour at the same voltage (Q tangent, then Newton) are the states
+    each branch reaches by its own voltage ramp from a cold start (G to 1e-6)."""
+    case = load_case(CASE, COARSE)
+    problem = build_problem(case)
+    model = get_model(case.electric.model)
+    chained = CoupledPair(problem, case, model, solver="superlu", stability=False, average=False)
+    states = chained.point(1000.0)
+    for branch in ("loaded", "blocked"):
+        alone = CoupledPair(problem, case, model, solver="superlu", stability=False, average=False)
+        alone._q0 = states["free"].flow_rate
+        x, _ = alone.steady(branch, 1000.0)           # no neighbour solved: a ramp of this branch alone
+        assert len(alone.memory["free"]) == 0
+        G_alone, G_chain = float(x[alone.system.ig]), float(states[branch].x[chained.system.ig])
+        assert G_chain == pytest.approx(G_alone, rel=1e-6), branch

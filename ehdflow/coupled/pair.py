@@ -53,6 +53,7 @@ MAX_HALVINGS = 5      # of one continuation step, before pseudo-time stepping fr
 EASY_NEWTON, HARD_NEWTON = 9, 14   # Newton iterations after which the next continuation sub-step doubles / halves
 MATCHED = "loaded"    # the branch at Q = Q0/2
 Q_START_DTAU = 1.0    # first pseudo-time step (in transit times) of a state started from its neighbour in Q
+Q_PSEUDO_ITERATIONS = 30   # pseudo-time steps from the Q neighbour before a branch with a past continues in V
 
 
 def flow_fractions(points: int) -> dict:
@@ -213,12 +214,12 @@ class CoupledPair:
         return "flow", self.fractions[branch] * self._q0
 
     # ---- one branch at one voltage -----------------------------------------
-    def _newton(self, branch, voltage, x0, info, start="pseudo", dtau0=None, fail_fast=False):
+    def _newton(self, branch, voltage, x0, info, start="pseudo", dtau0=None, fail_fast=False, max_iter=None):
         sysm = self._configure(voltage)
         sysm.set_closure(*self._target(branch, voltage))
         if dtau0 is None:
             dtau0 = 1.0 if self._mem(branch) else 0.01
-        return newton_steady(sysm, voltage, x0, tol=self.tol, max_iter=self.max_iter, solver=self.solver,
+        return newton_steady(sysm, voltage, x0, tol=self.tol, max_iter=max_iter or self.max_iter, solver=self.solver,
                              what=self._what(branch), info=info, start=start, dtau0=dtau0,
                              linear=self.linear(branch), fail_fast=fail_fast)
 
@@ -235,8 +236,21 @@ class CoupledPair:
         return f"coupled Newton ({branch} state)"
 
     def steady(self, branch, voltage):
-        """Steady state of ``branch`` at ``voltage`` [V] by continuation; returns (x, info)."""
+        """Steady state of ``branch`` at ``voltage`` [V] by continuation; returns (x, info).
+
+        A prescribed-flow or blocked state whose neighbour in Q (``_q_neighbour_here``) is solved at this
+        voltage is continued in Q from it; otherwise, and if that fails, the branch is continued in
+        voltage from its own last solution (the first time: from its neighbour, or a ramp)."""
         info = CoupledInfo()
+        mem = self._mem(branch)
+        near = None if mem and mem[-1][0] == voltage else self._q_neighbour_here(branch, voltage)
+        if near is not None:
+            try:
+                x, info = self._q_step(branch, voltage, near, info)
+                self._remember(branch, voltage, x)
+                return x, info
+            except ConvergenceError:
+                pass
         start = self._q_neighbour(branch, voltage) if not self._mem(branch) else None
         if start is not None:
             try:                                   # between free and blocked: continuation in Q
@@ -255,6 +269,53 @@ class CoupledPair:
                 x, info = self._step(branch, V, info)
             return x, info
         return self._step(branch, voltage, info)
+
+    @property
+    def q_chain(self) -> tuple:
+        """The states in order of decreasing flow: free, the prescribed flows, blocked."""
+        return ("free", *self.fractions, "blocked")
+
+    def _q_neighbour_here(self, branch, voltage):
+        """(Q' [m²/s], x) of the nearest larger-flow state solved at ``voltage`` (None for ``free``, or if none)."""
+        if branch == "free" or branch not in self.q_chain:
+            return None
+        chain = self.q_chain
+        for other in reversed(chain[:chain.index(branch)]):
+            mem = self._mem(other)
+            if mem and mem[-1][0] == voltage:
+                x = mem[-1][1]
+                return self.system.flow_rate(x) if self.system is not None else None, x
+        return None
+
+    def _q_step(self, branch, voltage, near, info):
+        """Continuation in Q at fixed ``voltage``: the tangent dx/dQ' at the neighbour (Q'_n, x_n),
+        J t = e_closure on fresh factors of the prescribed-flow Jacobian, then plain Newton from
+        x_n + t (Q' − Q'_n) (giving up at once if it leaves its basin); if that fails, pseudo-time
+        stepping from x_n (at most ``Q_PSEUDO_ITERATIONS`` steps for a branch with a past, which then
+        continues in voltage instead: ``steady``)."""
+        sysm = self._configure(voltage)
+        Qn, xn = near
+        if Qn is None:
+            Qn = sysm.flow_rate(xn)
+        mode, Q = self._target(branch, voltage)
+        sysm.set_closure("flow", Qn)
+        lin = self.linear(branch)
+        lin.reset()
+        try:
+            _, J = sysm.evaluate(xn, voltage)
+            e = np.zeros(sysm.n)
+            e[sysm.ig] = 1.0                           # ∂R/∂Q'* = −1 on the closure row
+            t = lin.solve(J, e, 1.0 / sysm.scales(voltage), sysm.unknown_scales(voltage, xn), rtol=1e-6)
+            x0 = xn + t * (Q - Qn)
+            ch = sysm.charge
+            x0[ch.n:ch.nvar] = np.maximum(x0[ch.n:ch.nvar], 0.0)
+            if not np.all(np.isfinite(x0)):
+                raise ConvergenceError(f"Q tangent of the {branch} state is not finite", [np.inf], 0.0)
+            return self._newton(branch, voltage, x0, info, start="newton", fail_fast=True)
+        except (ConvergenceError, RuntimeError, ValueError):
+            # a branch with a past may rather continue in voltage: pseudo-time from x_n gets a few steps
+            cap = Q_PSEUDO_ITERATIONS if self._mem(branch) else None
+            return self._newton(branch, voltage, xn, info, dtau0=Q_START_DTAU, max_iter=cap)
 
     def _q_neighbour(self, branch, voltage):
         """Start of a new prescribed-flow branch: the state of the next larger flow solved at ``voltage``
