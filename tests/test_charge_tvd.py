@@ -389,3 +389,47 @@ def test_coupled_manufactured_solution_with_a_resolved_diffusion_layer(tvd_mms):
     mms._assert_orders(rows, 1.8, 2.3, norms=("_l2",), fields=("phi", "u", "p", "G"))
     q = mms.orders(rows, "_l2")["q"]
     assert 1.3 <= q <= 1.7, q
+
+
+def test_scheme_as_switches_the_fluxes_and_restores_the_scheme():
+    """``ChargeSystem.scheme_as``: inside the block the residual is the exponentially fitted one (equal to
+    a system built with that scheme), after it the TVD one again, also when the block raises."""
+    over = ["grid.h_min_mm=0.1", "grid.h_max_mm=0.4", "output.peak_field_distance_mm=0.1"]
+    case_sg = load_case("cases/paper_pump_curve.toml", over)
+    case_tvd = load_case("cases/paper_pump_curve.toml", [*over, "charge.transport_scheme='tvd'"])
+    from ehdflow.domain.problem import build_problem
+
+    problem = build_problem(case_sg)
+    x = get_model(case_sg.electric.model).solve(problem, case_sg, V).state["x"]
+    sg = get_model(case_sg.electric.model)._system(problem, case_sg, V)
+    R_sg = sg.evaluate(x, V, jacobian=False)[0].copy()
+    tvd = get_model(case_tvd.electric.model)._system(build_problem(case_tvd), case_tvd, V)
+    R_tvd = tvd.evaluate(x, V, jacobian=False)[0]
+    assert np.max(np.abs(R_tvd - R_sg)) > 1e-6 * np.max(np.abs(R_sg))      # the schemes differ here
+    with tvd.scheme_as("exponential_fitting"):
+        assert np.array_equal(tvd.evaluate(x, V, jacobian=False)[0], R_sg)
+    assert tvd.scheme == "tvd"
+    with pytest.raises(KeyError), tvd.scheme_as("exponential_fitting"):
+        raise KeyError("inside")
+    assert np.array_equal(tvd.evaluate(x, V, jacobian=False)[0], R_tvd)
+    with pytest.raises(ValueError, match="transport scheme"), tvd.scheme_as("central"):
+        pass
+
+
+@pytest.mark.slow
+def test_tvd_cold_start_converges_on_the_shipped_pump_grid():
+    """The coupled TVD Newton from a cold start did not converge on the shipped 1.2 mm grid (0.25 kV);
+    from the exponentially fitted state it does (about 40 s), to the solver tolerance."""
+    from ehdflow.coupled.newton import scaled_norm
+    from ehdflow.coupled.pair import CoupledPair
+    from ehdflow.domain.problem import build_problem
+
+    case = load_case("cases/paper_pump_curve.toml", ["charge.transport_scheme='tvd'"])
+    problem = build_problem(case)
+    pair = CoupledPair(problem, case, get_model(case.electric.model), solver="superlu", stability=False,
+                       average=False)
+    x, _ = pair.steady("free", 250.0)
+    cs = pair.system
+    assert cs.charge.scheme == "tvd"
+    cs.set_closure("gradient", 0.0)
+    assert scaled_norm(cs.evaluate(x, 250.0, jacobian=False)[0], cs.scales(250.0)) <= pair.tol

@@ -261,7 +261,7 @@ class CoupledPair:
                 pass
         if not self._mem(branch):
             start = min(voltage, RAMP_START_V)
-            x, info = self._newton(branch, start, self._cold(start), info)
+            x, info = self._cold_solve(branch, start, info)
             self._remember(branch, start, x)
             V = start
             while V < voltage:
@@ -269,6 +269,19 @@ class CoupledPair:
                 x, info = self._step(branch, V, info)
             return x, info
         return self._step(branch, voltage, info)
+
+    def _cold_solve(self, branch, voltage, info):
+        """The first state of a branch, from the Laplace potential and no charge. With the limited (TVD)
+        charge transport, whose Newton does not converge from a cold start on the pump grids, the
+        exponentially fitted state is solved first and the TVD state by pseudo-time from it."""
+        sysm = self._configure(voltage)
+        ch = sysm.charge
+        if ch.scheme != "tvd":
+            return self._newton(branch, voltage, self._cold(voltage), info)
+        with ch.scheme_as("exponential_fitting"):
+            x, info = self._newton(branch, voltage, self._cold(voltage), info)
+        self.linear(branch).reset()              # those factors are of the other scheme's Jacobian
+        return self._newton(branch, voltage, x, info, dtau0=1.0)
 
     @property
     def q_chain(self) -> tuple:

@@ -25,6 +25,7 @@ solved by Newton.
 from __future__ import annotations
 
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -105,6 +106,21 @@ class ChargeSystem:
                 ok = m & (side >= 0)
                 np.add.at(tgt, side[ok], 0.5 * En[ok])
         return Ex, Ey
+
+    @contextmanager
+    def scheme_as(self, scheme: str):
+        """Within the block, the species fluxes use ``scheme`` (one of ``SCHEMES``); e.g. a start for the
+        limited scheme from the exponentially fitted solution."""
+        if scheme not in SCHEMES:
+            raise ValueError(f"transport scheme must be one of {SCHEMES}, not {scheme!r}")
+        old = self.scheme
+        self.scheme = scheme
+        if scheme == "tvd" and self.kt is None:
+            self.kt = get_backend("numba", "charge_tvd")
+        try:
+            yield self
+        finally:
+            self.scheme = old
 
     def laplace(self, voltage: float) -> np.ndarray:
         if self._laplace is None:
