@@ -318,3 +318,30 @@ def test_residual_depends_on_the_voltage_it_is_evaluated_at_not_the_configured_o
     qb = ch._boundary_density(0, ch.faces.normal_field(x[:ch.n], 1500.0), 1500.0)[0]
     C, eps, d = case.charge.injection_strength_C, ch.eps, ch.length
     assert qb.max() == pytest.approx(C * eps * 1500.0 / d ** 2, rel=1e-14)
+
+
+def test_stability_search_finds_a_hopf_mode_behind_slower_stable_modes():
+    """A real system with 20 stable real modes in [−6, −1] s⁻¹, stable pairs, algebraic rows and one
+    growing pair σ = 1.15 ± 12.6i s⁻¹ (the blocked 1.2 mm pump's mode at 2 kV): the search about 0 alone
+    returns only stable modes (the miss this test pins); with complex shifts near the imaginary axis the
+    leading eigenvalue is the growing one, to 1e-8, with its frequency 12.6/(2π) Hz."""
+    import scipy.sparse as sp
+
+    from ehdflow.coupled.stability import leading_eigenvalues
+
+    blocks, mass = [], []
+    for lam in np.linspace(-1.0, -6.0, 20):
+        blocks.append(sp.csr_matrix([[-lam]]))
+        mass.append(1.0)
+    for a, w in [(-3.0, 2.0), (-4.0, 5.0), (1.15, 12.6), (-8.0, 30.0)]:
+        blocks.append(sp.csr_matrix([[-a, -w], [w, -a]]))
+        mass += [1.0, 1.0]
+    for _ in range(5):
+        blocks.append(sp.csr_matrix([[2.0]]))
+        mass.append(0.0)
+    J, m = sp.block_diag(blocks).tocsc(), np.array(mass)
+    assert leading_eigenvalues(J, m, shifts=(0.0,), k=6).growth_rate < 0
+    st = leading_eigenvalues(J, m, shifts=(0.0, 6 + 12j, 6 + 36j), k=6)
+    assert st.eigenvalues[0] == pytest.approx(1.15 + 12.6j, abs=1e-8)
+    assert st.frequency_Hz == pytest.approx(12.6 / (2 * np.pi), rel=1e-9)
+    assert np.sum(np.isclose(st.eigenvalues, 1.15 + 12.6j)) == 1       # found from two shifts, kept once

@@ -73,7 +73,8 @@ class _Equilibrated:
         self.lu = _Pardiso(As) if name == "pardiso" else spla.splu(As, permc_spec="COLAMD")
 
     def solve(self, b):
-        return self.c * self.lu.solve(self.r * np.asarray(b, float))
+        b = np.asarray(b)
+        return self.c * self.lu.solve(self.r * b.astype(np.result_type(b.dtype, float), copy=False))
 
 
 def factorize(A, solver: str = "auto", row_scale=None, col_scale=None):

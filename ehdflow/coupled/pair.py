@@ -53,6 +53,9 @@ MAX_HALVINGS = 5      # of one continuation step, before pseudo-time stepping fr
 EASY_NEWTON, HARD_NEWTON = 9, 14   # Newton iterations after which the next continuation sub-step doubles / halves
 MATCHED = "loaded"    # the branch at Q = Q0/2
 Q_START_DTAU = 1.0    # first pseudo-time step (in transit times) of a state started from its neighbour in Q
+# shifts of the stability search in units of 1/t_transit: about 0 (stationary and slow modes) and two
+# near the imaginary axis, where the Hopf mode of the blocked 1.2 mm pump lies (2 kV: 0.05 + 0.53i)
+STABILITY_SHIFTS = (0.0, 0.25 + 0.5j, 0.25 + 1.5j)
 Q_PSEUDO_ITERATIONS = 30   # pseudo-time steps from the Q neighbour before a branch with a past continues in V
 
 
@@ -423,7 +426,9 @@ class CoupledPair:
         growth, freq, vec = float("nan"), 0.0, None
         if self.check_stability and steady_ok:
             _, J = sysm.evaluate(x, voltage)
-            st = leading_eigenvalues(J, sysm.mass(), solver="superlu", row_scale=1.0 / sysm.scales(voltage),
+            tt = sysm.charge.transit_time(voltage)
+            st = leading_eigenvalues(J, sysm.mass(), shifts=tuple(s / tt for s in STABILITY_SHIFTS),
+                                     solver="superlu", row_scale=1.0 / sysm.scales(voltage),
                                      col_scale=sysm.unknown_scales(voltage, x))
             growth, freq, vec = st.growth_rate, st.frequency_Hz, st.vector
             if self.log:

@@ -7,7 +7,10 @@ modulus, i.e. the σ nearest the shift s; the infinite eigenvalues of the
 algebraic rows (Poisson, continuity, closure; momentum in Stokes flow) map to
 μ = 0 and are never returned. The real shift s = 0 finds the slow modes, the
 ones that cross the imaginary axis at a stationary or low-frequency
-(Hopf) instability; a second, positive shift catches a fast growing mode.
+(Hopf) instability; complex shifts s = a + iω (complex arithmetic) find the
+oscillatory modes near iω, which a search about 0 misses when more stable
+modes lie nearer 0 (the blocked 1.2 mm pump at 2 kV: σ = 1.15 + 12.6i s⁻¹
+behind a dozen stable modes of |σ| < 5 s⁻¹).
 """
 
 from __future__ import annotations
@@ -43,7 +46,7 @@ class Stability:
 
 def leading_eigenvalues(J, mass, shifts=(0.0,), k: int = 6, tol: float = 1e-8, solver: str = "superlu",
                         seed: int = 0, row_scale=None, col_scale=None) -> Stability:
-    """Eigenvalues σ of σ M y = −J y nearest each real shift [1/s], merged; ``mass`` is M's diagonal.
+    """Eigenvalues σ of σ M y = −J y nearest each shift [1/s] (real or complex), merged; ``mass`` is M's diagonal.
 
     ``row_scale``/``col_scale`` equilibrate the shifted matrix before it is factorised (see
     ``linear.factorize``); eigenpairs whose residual ‖(J + σM) y‖ exceeds 1e-6 of ‖J y‖ are dropped."""
@@ -53,9 +56,13 @@ def leading_eigenvalues(J, mass, shifts=(0.0,), k: int = 6, tol: float = 1e-8, s
     rng = np.random.default_rng(seed)
     v0 = rng.standard_normal(n)
     for s in shifts:
-        lu = factorize((-J - s * M).tocsc(), solver, row_scale, col_scale)
-        op = spla.LinearOperator((n, n), matvec=lambda v, lu=lu: lu.solve(mass * v), dtype=float)
-        mu, y = spla.eigs(op, k=min(k, n - 2), which="LM", tol=tol, v0=v0, maxiter=20 * n)
+        cplx = bool(np.iscomplexobj(s) and np.imag(s) != 0.0)
+        A = (-J - s * M) if cplx else (-J - float(np.real(s)) * M)
+        lu = factorize(A.astype(complex if cplx else float).tocsc(), solver, row_scale, col_scale)
+        op = spla.LinearOperator((n, n), matvec=lambda v, lu=lu: lu.solve(mass * v),
+                                 dtype=complex if cplx else float)
+        mu, y = spla.eigs(op, k=min(k, n - 2), which="LM", tol=tol, v0=v0.astype(complex) if cplx else v0,
+                          maxiter=20 * n)
         ok = np.abs(mu) > 1e-14 * np.max(np.abs(mu))
         sig, Y = s + 1.0 / mu[ok], y[:, ok]
         good = []
@@ -68,5 +75,10 @@ def leading_eigenvalues(J, mass, shifts=(0.0,), k: int = 6, tol: float = 1e-8, s
         vecs.append(Y[:, good])
     sig = np.concatenate(vals)
     Y = np.concatenate(vecs, axis=1)
+    keep = []                                   # one copy of an eigenvalue found from two shifts
+    for i in range(sig.size):
+        if all(abs(sig[i] - sig[j]) > 1e-8 * max(abs(sig[i]), 1e-300) for j in keep):
+            keep.append(i)
+    sig, Y = sig[keep], Y[:, keep]
     order = np.argsort(-sig.real)
     return Stability(sig[order], Y[:, order[0]] if order.size else np.zeros(n))
