@@ -365,6 +365,7 @@ class CoupledPair:
         same path). A sub-step of 1/2**``MAX_HALVINGS`` of the requested one that still fails is solved by
         pseudo-time stepping from its predictor, the last resort.
         """
+        self._configure(voltage)
         mem = self._mem(branch)
         span = voltage - mem[-1][0]
         steps = self.__dict__.setdefault("_dv", {})
