@@ -24,7 +24,15 @@ def schottky_coefficient(permittivity: float, temperature: float) -> float:
     return float(np.sqrt(E_CHARGE ** 3 / (4.0 * np.pi * permittivity)) / (K_B * temperature))
 
 
-class ConstantInjection:
+class _FieldLaw:
+    """A law q₀(E) that depends on the applied voltage only through the emitter field E."""
+
+    def at(self, E, voltage: float):
+        """(q₀, dq₀/dE) at the applied ``voltage`` [V]."""
+        return self(E)
+
+
+class ConstantInjection(_FieldLaw):
     """q₀ fixed [C/m³], or, with ``per_volt`` [C/(m³·V)], q₀ = ``per_volt`` |V| at the applied voltage.
 
     The second form (C ε/d² per volt) makes the residual's voltage dependence explicit: a system
@@ -41,14 +49,13 @@ class ConstantInjection:
         return np.full(E.shape, self.q0), np.zeros(E.shape)
 
     def at(self, E, voltage: float):
-        """(q₀, dq₀/dE) at the applied ``voltage`` [V]."""
         if self.per_volt is None:
             return self(E)
         E = np.asarray(E, dtype=float)
         return np.full(E.shape, self.per_volt * abs(voltage)), np.zeros(E.shape)
 
 
-class SchottkyInjection:
+class SchottkyInjection(_FieldLaw):
     name = "schottky"
 
     def __init__(self, q_ref: float, E_ref: float, E_onset: float, b: float):
@@ -65,7 +72,7 @@ class SchottkyInjection:
         return q, dq
 
 
-class LinearOnsetInjection:
+class LinearOnsetInjection(_FieldLaw):
     name = "linear_onset"
 
     def __init__(self, q_ref: float, E_ref: float, E_onset: float):

@@ -65,7 +65,7 @@ class ChargeSystem:
     """Potential + species on one grid, for any applied voltage.
 
     ``bc_unit``: potential Dirichlet data at 1 V (emitter 1, collector 0);
-    ``injection``: {species index: (tag, law)} with ``law(E) -> (q0, dq0/dE)``
+    ``injection``: {species index: (tag, law)} with ``law.at(E, V) -> (q0, dq0/dE)``
     for the normal field E [V/m] into the liquid; ``source``: None or
     ``source(qs, Emag) -> (S list, dS/dq nested list)`` per cell [C/(m³·s)].
     ``length``: the reference length d [m] (electrode gap) of the scales.
@@ -237,7 +237,7 @@ class ChargeSystem:
 
     def _boundary_density(self, s, En, voltage):
         """(q_b, dq_b/dE_in) on every face: the injection law on the injecting electrode of species ``s``
-        at the applied ``voltage`` [V] (a law with ``at(E, V)`` depends on V itself, not only through E)."""
+        at the applied ``voltage`` [V] (``law.at(E, V)``: a law may depend on V itself, not only through E)."""
         f = self.faces
         nf = En.size
         qb = np.zeros(nf)
@@ -246,7 +246,7 @@ class ChargeSystem:
             tag, law = self.injection[s]
             m = f.tag == tag
             E_in = f.into_liquid[m] * En[m]
-            qb[m], dqb[m] = law.at(E_in, voltage) if hasattr(law, "at") else law(E_in)
+            qb[m], dqb[m] = law.at(E_in, voltage)
         return qb, dqb
 
     def _tvd_fluxes(self, w, D, qL, qR, voltage):
