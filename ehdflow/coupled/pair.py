@@ -246,7 +246,7 @@ class CoupledPair:
         voltage from its own last solution (the first time: from its neighbour, or a ramp)."""
         info = CoupledInfo()
         mem = self._mem(branch)
-        near = None if mem and mem[-1][0] == voltage else self._q_neighbour_here(branch, voltage)
+        near = None if mem and mem[-1][0] == voltage else self._q_neighbour_here(branch, voltage)   # its state
         if near is not None:
             try:
                 x, info = self._q_step(branch, voltage, near, info)
@@ -292,28 +292,25 @@ class CoupledPair:
         return ("free", *self.fractions, "blocked")
 
     def _q_neighbour_here(self, branch, voltage):
-        """(Q' [m²/s], x) of the nearest larger-flow state solved at ``voltage`` (None for ``free``, or if none)."""
-        if branch == "free" or branch not in self.q_chain:
-            return None
+        """The state of the nearest larger-flow branch solved at ``voltage`` (None for ``free``, or if none)."""
         chain = self.q_chain
+        if branch == "free" or branch not in chain:
+            return None
         for other in reversed(chain[:chain.index(branch)]):
             mem = self._mem(other)
             if mem and mem[-1][0] == voltage:
-                x = mem[-1][1]
-                return self.system.flow_rate(x) if self.system is not None else None, x
+                return mem[-1][1]
         return None
 
-    def _q_step(self, branch, voltage, near, info):
-        """Continuation in Q at fixed ``voltage``: the tangent dx/dQ' at the neighbour (Q'_n, x_n),
-        J t = e_closure on fresh factors of the prescribed-flow Jacobian, then plain Newton from
-        x_n + t (Q' − Q'_n) (giving up at once if it leaves its basin); if that fails, pseudo-time
-        stepping from x_n (at most ``Q_PSEUDO_ITERATIONS`` steps for a branch with a past, which then
+    def _q_step(self, branch, voltage, xn, info):
+        """Continuation in Q at fixed ``voltage`` from the neighbour state ``xn`` (flow Q'_n): the tangent
+        dx/dQ', J t = e_closure on fresh factors of the prescribed-flow Jacobian, then plain Newton from
+        xn + t (Q' − Q'_n) (giving up at once if it leaves its basin); if that fails, pseudo-time
+        stepping from xn (at most ``Q_PSEUDO_ITERATIONS`` steps for a branch with a past, which then
         continues in voltage instead: ``steady``)."""
         sysm = self._configure(voltage)
-        Qn, xn = near
-        if Qn is None:
-            Qn = sysm.flow_rate(xn)
-        mode, Q = self._target(branch, voltage)
+        Qn = sysm.flow_rate(xn)
+        _, Q = self._target(branch, voltage)
         sysm.set_closure("flow", Qn)
         lin = self.linear(branch)
         lin.reset()
@@ -323,15 +320,15 @@ class CoupledPair:
             e[sysm.ig] = 1.0                           # ∂R/∂Q'* = −1 on the closure row
             t = lin.solve(J, e, 1.0 / sysm.scales(voltage), sysm.unknown_scales(voltage, xn), rtol=1e-6)
             x0 = xn + t * (Q - Qn)
-            ch = sysm.charge
-            x0[ch.n:ch.nvar] = np.maximum(x0[ch.n:ch.nvar], 0.0)
-            if not np.all(np.isfinite(x0)):
-                raise ConvergenceError(f"Q tangent of the {branch} state is not finite", [np.inf], 0.0)
-            return self._newton(branch, voltage, x0, info, start="newton", fail_fast=True)
+            if np.all(np.isfinite(x0)):
+                ch = sysm.charge
+                x0[ch.n:ch.nvar] = np.maximum(x0[ch.n:ch.nvar], 0.0)
+                return self._newton(branch, voltage, x0, info, start="newton", fail_fast=True)
         except (ConvergenceError, RuntimeError, ValueError):
-            # a branch with a past may rather continue in voltage: pseudo-time from x_n gets a few steps
-            cap = Q_PSEUDO_ITERATIONS if self._mem(branch) else None
-            return self._newton(branch, voltage, xn, info, dtau0=Q_START_DTAU, max_iter=cap)
+            pass
+        # a branch with a past may rather continue in voltage: pseudo-time from xn gets a few steps
+        cap = Q_PSEUDO_ITERATIONS if self._mem(branch) else None
+        return self._newton(branch, voltage, xn, info, dtau0=Q_START_DTAU, max_iter=cap)
 
     def _q_neighbour(self, branch, voltage):
         """Start of a new prescribed-flow branch: the state of the next larger flow solved at ``voltage``
