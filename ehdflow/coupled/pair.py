@@ -57,6 +57,10 @@ Q_START_DTAU = 1.0    # first pseudo-time step (in transit times) of a state sta
 # near the imaginary axis, where the Hopf mode of the blocked 1.2 mm pump lies (2 kV: 0.05 + 0.53i)
 STABILITY_SHIFTS = (0.0, 0.25 + 0.5j, 0.25 + 1.5j)
 Q_PSEUDO_ITERATIONS = 30   # pseudo-time steps from the Q neighbour before a branch with a past continues in V
+# largest time step of a time average: period/24. BDF2 damps an oscillation at ωΔt by about (ωΔt)⁴/4 a step,
+# which lowers the limit cycle's amplitude, not its mean (blocked 1.2 mm pump at 2 kV: the RMS is 12 % low
+# at period/16, 2 % at period/32; the mean agrees to 1e-5 at all three; docs/coupled.md)
+STEPS_PER_PERIOD = 24
 
 
 def flow_fractions(points: int) -> dict:
@@ -461,9 +465,10 @@ class CoupledPair:
             x0[ch.n:ch.nvar] = np.maximum(x0[ch.n:ch.nvar], 0.0)
         period = 1.0 / freq if freq > 0 else 4.0 * tt
         window = max(2.0 * period, 4.0 * tt)
-        dt = min(period / 25.0, tt / 4.0)
+        dt = min(period / 25.0, tt / 4.0)           # the first step; then from the local error, ≤ period/24
         avg, xe, _ = time_average(sysm, voltage, x0, self.observe(branch), dt, window, rel_ci=self.rel_ci,
-                                  solver="superlu", log=self.log, extras=lambda y: power_balance(sysm, y, voltage))
+                                  solver="superlu", log=self.log, extras=lambda y: power_balance(sysm, y, voltage),
+                                  dt_max=period / STEPS_PER_PERIOD if freq > 0 else tt / 4.0)
         return avg, xe
 
     def point(self, voltage):

@@ -9,7 +9,9 @@ halved (up to six times). The
 algebraic rows (Poisson, continuity, the closure) hold at every instant, so a
 blocked cell (closure Q = 0) carries no net flow at any time.
 
-``time_average`` integrates in windows of fixed length, discards the first
+``AdaptiveBDF2`` takes variable steps chosen from a local error estimate
+(Milne's device on a quadratic predictor), so Δt follows the accuracy of the
+solution, not a CFL limit. ``time_average`` runs it in windows of fixed length, discards the first
 ``burn_in`` windows (the transient), and stops when the half-width of the 95 %
 confidence interval of the mean, from the window means (batch means, Student
 t), is below ``rel_ci`` of |mean| — or when ``t_max`` is reached, which is
@@ -32,13 +34,29 @@ from ehdflow.errors import ConvergenceError
 
 @dataclass(eq=False)
 class TimeHistory:
-    """Samples of a run: times [s], the observed quantity per step, Newton iterations, factorisations."""
+    """Samples of a run: times [s], the observed quantity per step, Newton iterations, factorisations
+    and (adaptive runs) rejected step attempts."""
 
     times: list = field(default_factory=list)
     values: list = field(default_factory=list)
     iterations: list = field(default_factory=list)
     factorisations: int = 0
     wall_time: float = 0.0
+    rejected: int = 0
+
+
+def _implicit_solve(system, voltage, xn, coef, rhs_mass, mass, scales, lin, tol, max_iter):
+    """Newton on  coef·M x − rhs_mass + R(x) = 0  from ``xn``: (x, scaled residual, iterations, converged)."""
+    for it in range(1, max_iter + 1):
+        R, _ = system.evaluate(xn, voltage, jacobian=False)
+        R = R + coef * mass * xn - rhs_mass
+        r = scaled_norm(R, scales)
+        if r <= tol:
+            return xn, r, it, True
+        _, J = system.evaluate(xn, voltage)          # the Jacobian only when another iteration follows
+        xn = xn + lin.solve((J + sp.diags(coef * mass)).tocsc(), -R, 1.0 / scales,
+                            system.unknown_scales(voltage, xn), rtol=max(min(1e-1, r), 0.3 * tol / r))
+    return xn, r, max_iter, False
 
 
 def bdf2(system, voltage, x0, dt, n_steps, observe, x_prev=None, tol=1e-8, max_iter=12, solver="superlu",
@@ -66,16 +84,8 @@ def bdf2(system, voltage, x0, dt, n_steps, observe, x_prev=None, tol=1e-8, max_i
             coef, rhs_mass = 1.5 / dt, mass * (2.0 * x - 0.5 * x_old) / dt
             xn = 2.0 * x - x_old                      # linear extrapolation as the predictor
         xn[n:ne] = np.maximum(xn[n:ne], 0.0)
-        for it in range(1, max_iter + 1):
-            R, _ = system.evaluate(xn, voltage, jacobian=False)
-            R = R + coef * mass * xn - rhs_mass
-            r = scaled_norm(R, scales)
-            if r <= tol:
-                break
-            _, J = system.evaluate(xn, voltage)          # the Jacobian only when another iteration follows
-            xn = xn + lin.solve((J + sp.diags(coef * mass)).tocsc(), -R, 1.0 / scales,
-                                system.unknown_scales(voltage, xn), rtol=max(min(1e-1, r), 0.3 * tol / r))
-        else:
+        xn, r, it, ok = _implicit_solve(system, voltage, xn, coef, rhs_mass, mass, scales, lin, tol, max_iter)
+        if not ok:
             if depth < 6:                       # halve the step: two half steps from x, then continue
                 xn, _, _ = bdf2(system, voltage, x, dt / 2, 2, lambda y: 0.0, tol=tol, max_iter=max_iter,
                                 solver=solver, depth=depth + 1, linear=lin)
@@ -92,6 +102,118 @@ def bdf2(system, voltage, x0, dt, n_steps, observe, x_prev=None, tol=1e-8, max_i
         hist.factorisations += lin.factorisations - f0
     hist.wall_time += time.perf_counter() - t0
     return x, x_old, hist
+
+
+def _extrapolate(ts, xs, t):
+    """The polynomial through the points (ts[i], xs[i]) (one to three of them) evaluated at ``t``."""
+    out = np.zeros_like(xs[-1])
+    for i, (ti, xi) in enumerate(zip(ts, xs)):
+        w = 1.0
+        for j, tj in enumerate(ts):
+            if j != i:
+                w *= (t - tj) / (ti - tj)
+        out += w * xi
+    return out
+
+
+class AdaptiveBDF2:
+    """Variable-step BDF2 on  M ẋ + R(x) = 0, the step chosen from its local error.
+
+    With h = tₙ₊₁ − tₙ and ω = h/hₙ₋₁ a step solves
+    M [(1+2ω)/(1+ω) xₙ₊₁ − (1+ω) xₙ + ω²/(1+ω) xₙ₋₁]/h + R(xₙ₊₁) = 0 by Newton from the
+    quadratic extrapolation x_p of the last three states. Milne's device gives the local error
+    e ≈ E_c/(E_c + E_p)·(xₙ₊₁ − x_p), with E_c = h(h + hₙ₋₁)²/(2h + hₙ₋₁) and
+    E_p = (h + hₙ₋₁)(h + hₙ₋₁ + hₙ₋₂) (the error constants of the corrector and the predictor,
+    2/11 at a constant step). Its weighted RMS over the unknowns with a time derivative,
+    ‖e / (rtol·s)‖ with s the unknown scales of ``system.unknown_scales``, must be ≤ 1: a step
+    above is repeated with a smaller h, and the next h is 0.9·‖·‖^(−1/3) times this one (within
+    0.2–2×) and at most ``dt_max``. The first step is backward Euler, the second a constant-step
+    BDF2 with a linear predictor; both are accepted unchecked at the initial ``dt``.
+    """
+
+    def __init__(self, system, voltage, x0, dt, dt_max, rtol=1e-3, tol=1e-8, max_iter=12, solver="superlu",
+                 linear=None):
+        self.system, self.voltage = system, voltage
+        self.dt, self.dt_max, self.rtol, self.tol, self.max_iter = float(dt), float(dt_max), rtol, tol, max_iter
+        self.lin = ReusedFactorisation(solver) if linear is None else linear
+        self.mass = system.mass()
+        self.dynamic = self.mass > 0
+        self.scales = system.scales(voltage)
+        self.t = 0.0
+        self.ts, self.xs = [0.0], [np.array(x0, float)]     # the last three accepted (t, x)
+        self.rejected = 0
+
+    @property
+    def x(self):
+        return self.xs[-1]
+
+    def _error(self, x, xp, h):
+        ts = self.ts
+        h1 = ts[-1] - ts[-2]
+        h2 = ts[-2] - ts[-3]
+        ec = h * (h + h1) ** 2 / (2 * h + h1)
+        ep = (h + h1) * (h + h1 + h2)
+        w = self.rtol * self.system.unknown_scales(self.voltage, x)
+        d = (ec / (ec + ep)) * (x - xp)
+        return float(np.sqrt(np.mean((d[self.dynamic] / w[self.dynamic]) ** 2)))
+
+    def step(self, t_end):
+        """One accepted step towards ``t_end`` [s], never past it (the last two before it equal rather than
+        one sliver): (t, x, Newton iterations)."""
+        ch, sysm = self.system.charge, self.system
+        n, ne, m = ch.n, sysm.ne, self.mass
+        for attempt in range(40):
+            h, rest = min(self.dt, self.dt_max), t_end - self.t
+            if h >= rest:
+                h = rest
+            elif h > 0.5 * rest:                 # two equal steps to t_end rather than a sliver at the end
+                h = 0.5 * rest
+            tn, xn_1 = self.ts[-1], self.xs[-1]
+            if len(self.ts) == 1:
+                coef, rhs = 1.0 / h, m * xn_1 / h
+                xp = xn_1.copy()
+            else:
+                w = h / (tn - self.ts[-2])
+                coef = (1 + 2 * w) / ((1 + w) * h)
+                rhs = m * ((1 + w) * xn_1 - w * w / (1 + w) * self.xs[-2]) / h
+                xp = _extrapolate(self.ts, self.xs, tn + h)
+            xp[n:ne] = np.maximum(xp[n:ne], 0.0)
+            x, r, it, ok = _implicit_solve(sysm, self.voltage, xp.copy(), coef, rhs, m, self.scales, self.lin,
+                                           self.tol, self.max_iter)
+            if not ok:
+                self.dt = 0.5 * h
+                self.rejected += 1
+                continue
+            err = self._error(x, xp, h) if len(self.ts) == 3 else 0.0
+            if err > 1.0:
+                self.dt = h * max(0.2, 0.9 * err ** (-1.0 / 3.0))
+                self.rejected += 1
+                continue
+            checked = len(self.ts) == 3
+            self.t = tn + h
+            self.ts, self.xs = (self.ts + [self.t])[-3:], (self.xs + [x])[-3:]
+            proposal = self.dt
+            if checked:
+                self.dt = h * (2.0 if err == 0.0 else min(2.0, max(0.5, 0.9 * err ** (-1.0 / 3.0))))
+                if h < proposal:               # a step cut short to land on t_end: keep the step it was cut from
+                    self.dt = max(self.dt, proposal)
+            return self.t, x, it
+        raise ConvergenceError(f"BDF2 at t = {self.t:.4g} s, {self.voltage / 1e3:.4g} kV: 40 step attempts "
+                               f"rejected (last step {h:.3g} s)", [r], self.tol, state=self.x,
+                               hint="a finer grid ([grid] h_min_mm, h_max_mm), or a lower voltage")
+
+    def advance(self, t_end, observe, history):
+        """Steps until ``t_end`` [s], each recorded in ``history`` (times, ``observe(x)``, iterations)."""
+        t0 = time.perf_counter()
+        f0 = self.lin.factorisations
+        while self.t < t_end * (1 - 1e-12):
+            t, x, it = self.step(t_end)
+            history.times.append(t)
+            history.values.append(float(observe(x)))
+            history.iterations.append(it)
+        history.factorisations += self.lin.factorisations - f0
+        history.wall_time += time.perf_counter() - t0
+        return self.x
 
 
 @dataclass(frozen=True)
@@ -125,12 +247,17 @@ def batch_interval(window_means) -> float:
 
 
 def time_average(system, voltage, x0, observe, dt, window, burn_in=2, min_windows=4, rel_ci=0.02, t_max=None,
-                 solver="superlu", log=None, extras=None):
+                 solver="superlu", log=None, extras=None, dt_max=None, rtol_time=1e-3):
     """Integrate from ``x0`` and average ``observe`` over whole windows of length ``window`` [s].
 
-    ``extras(x) -> dict`` of floats, if given, is evaluated after every step of the averaged windows
-    (not the burn-in) and averaged over them (``TimeAverage.extras``)."""
-    steps = max(2, int(round(window / dt)))
+    The integrator is ``AdaptiveBDF2`` from the step ``dt`` [s], its local error held to
+    ``rtol_time`` of the unknown scales, its step at most ``dt_max`` (default window/16; the caller
+    that knows the period passes period/16, so that BDF2 neither damps an oscillation out nor
+    steps over it). Each sample weighs by
+    the step that ends at it (Σ hᵢ fᵢ / Σ hᵢ over a window): at a constant step the plain mean.
+    ``extras(x) -> dict`` of floats, if given, is evaluated after every step of the averaged
+    windows (not the burn-in) and averaged over them the same way (``TimeAverage.extras``)."""
+    dt_max = window / 16.0 if dt_max is None else dt_max
     samples = []
     if extras is not None:
         inner = observe
@@ -141,27 +268,33 @@ def time_average(system, voltage, x0, observe, dt, window, burn_in=2, min_window
             return inner(y)
 
     t_max = (burn_in + 40) * window if t_max is None else t_max
-    x, x_prev, hist = np.array(x0, float), None, TimeHistory()
-    lin = ReusedFactorisation(solver)
-    means, rms_acc = [], []
+    run = AdaptiveBDF2(system, voltage, x0, min(dt, dt_max), dt_max, rtol=rtol_time, solver=solver)
+    hist = TimeHistory()
+    means, kept_v, kept_h = [], [], []
     k = 0
     while True:
-        x, x_prev, hist = bdf2(system, voltage, x, dt, steps, observe, x_prev=x_prev, solver=solver, history=hist,
-                                linear=lin)
+        first = len(hist.times)
+        run.advance((k + 1) * window, observe, hist)
         k += 1
         if k <= burn_in:
             continue
-        seg = np.asarray(hist.values[-steps:])
-        means.append(float(seg.mean()))
-        rms_acc.append(seg)
+        t = np.asarray(hist.times[first - 1:] if first else [0.0] + hist.times)
+        h, v = np.diff(t), np.asarray(hist.values[first:])
+        means.append(float(np.sum(h * v) / np.sum(h)))
+        kept_v.append(v)
+        kept_h.append(h)
         mean = float(np.mean(means))
         ci = batch_interval(means)
         if log:
-            log(f"      t = {hist.times[-1]:.3g} s: mean {mean:.5g} ± {ci:.2g}")
+            log(f"      t = {hist.times[-1]:.3g} s: mean {mean:.5g} ± {ci:.2g} ({len(hist.times)} steps)")
         done = len(means) >= min_windows and ci <= rel_ci * abs(mean)
         if done or hist.times[-1] >= t_max:
-            allv = np.concatenate(rms_acc)
-            kept = samples[-len(means) * steps:] if samples else []
-            ext = {k: float(np.mean([d[k] for d in kept])) for k in kept[0]} if kept else {}
-            return TimeAverage(mean, float(np.std(allv)), ci, hist.times[-1] - len(means) * window, hist.times[-1],
-                               len(means), bool(done), len(hist.times), hist.factorisations, ext), x, hist
+            allv, allh = np.concatenate(kept_v), np.concatenate(kept_h)
+            rms = float(np.sqrt(np.sum(allh * (allv - np.sum(allh * allv) / np.sum(allh)) ** 2) / np.sum(allh)))
+            ext = {}
+            if samples:
+                wts = allh[-len(samples):]
+                ext = {key: float(np.sum(wts * [d[key] for d in samples]) / np.sum(wts)) for key in samples[0]}
+            hist.rejected = run.rejected
+            return TimeAverage(mean, rms, ci, hist.times[-1] - len(means) * window, hist.times[-1],
+                               len(means), bool(done), len(hist.times), hist.factorisations, ext), run.x, hist
