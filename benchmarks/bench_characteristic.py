@@ -21,15 +21,10 @@ import argparse
 import copy
 import statistics
 import time
-from pathlib import Path
 
-from ehdflow.config.case import load_case
+from _pair_case import pair_case  # the benchmarks folder is on sys.path
+
 from ehdflow.coupled.pair import CoupledPair
-from ehdflow.domain.problem import build_problem
-from ehdflow.electric.registry import get_model
-
-CASE = Path(__file__).resolve().parents[1] / "cases" / "paper_pump_curve.toml"
-COARSE = ["grid.h_min_mm=0.05", "grid.h_max_mm=0.4"]
 
 
 def _fresh(problem, case, model, memory, dv, q0, branches=None):
@@ -48,10 +43,7 @@ def main(argv=None):
     ap.add_argument("--points", type=int, default=10)
     ap.add_argument("--repeat", type=int, default=3)
     a = ap.parse_args(argv)
-    over = [] if a.shipped else COARSE
-    case = load_case(CASE, [*over, f"pump.characteristic_points={a.points}"])
-    problem = build_problem(case)
-    model = get_model(case.electric.model)
+    case, problem, model = pair_case(not a.shipped, [f"pump.characteristic_points={a.points}"])
     V0, V = a.from_kV * 1e3, a.voltage_kV * 1e3
     base = CoupledPair(problem, case, model, solver="superlu", stability=False, average=False)
     for branch in base.branches:                      # every state at the lower voltage, continued in Q

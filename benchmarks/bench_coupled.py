@@ -22,21 +22,16 @@ from __future__ import annotations
 import argparse
 import statistics
 import time
-from pathlib import Path
 
 import numpy as np
+from _pair_case import pair_case  # the benchmarks folder is on sys.path
 
-from ehdflow.config.case import load_case
 from ehdflow.coupled.linear import ReusedFactorisation, factorize, pardiso_available
 from ehdflow.coupled.pair import CoupledPair
 from ehdflow.coupled.stability import leading_eigenvalues
 from ehdflow.coupled.transient import bdf2
-from ehdflow.domain.problem import build_problem
-from ehdflow.electric.registry import get_model
 from ehdflow.errors import ConvergenceError
 from ehdflow.pump.pair import pair_pump_point
-
-CASE = Path(__file__).resolve().parents[1] / "cases" / "paper_pump_curve.toml"
 
 
 def _median(fn, repeat):
@@ -56,10 +51,7 @@ def main(argv=None):
     ap.add_argument("--picard-iterations", type=int, default=20)
     ap.add_argument("--step-kV", type=float, default=1.0, help="voltage step of the 'next voltage' timing")
     a = ap.parse_args(argv)
-    over = ["grid.h_min_mm=0.05", "grid.h_max_mm=0.4"] if a.coarse else []
-    case = load_case(CASE, over)
-    problem = build_problem(case)
-    model = get_model(case.electric.model)
+    case, problem, model = pair_case(a.coarse)
     V = a.voltage_kV * 1e3
     print(f"grid {problem.grid.shape}, {a.voltage_kV:g} kV, two-way with inertia, repeat {a.repeat} (medians)")
 
@@ -98,7 +90,7 @@ def main(argv=None):
     print(f"the curve's next voltage, {a.voltage_kV:g} → {a.voltage_kV + a.step_kV:g} kV on the free branch "
           f"(adaptive sub-steps, the 0.9 V → V step included): {t_next:.2f} s")
 
-    cp = load_case(CASE, [*over, "flow.coupling='picard'", f"flow.max_coupling={a.picard_iterations}"])
+    cp = pair_case(a.coarse, ["flow.coupling='picard'", f"flow.max_coupling={a.picard_iterations}"])[0]
 
     def picard():
         try:

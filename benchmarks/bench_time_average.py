@@ -22,18 +22,13 @@ from __future__ import annotations
 import argparse
 import statistics
 import time
-from pathlib import Path
 
 import numpy as np
+from _pair_case import pair_case  # the benchmarks folder is on sys.path
 
-from ehdflow.config.case import load_case
 from ehdflow.coupled.pair import STABILITY_SHIFTS, STEPS_PER_PERIOD, CoupledPair
 from ehdflow.coupled.stability import leading_eigenvalues
 from ehdflow.coupled.transient import time_average
-from ehdflow.domain.problem import build_problem
-from ehdflow.electric.registry import get_model
-
-CASE = Path(__file__).resolve().parents[1] / "cases" / "paper_pump_curve.toml"
 
 
 def main(argv=None):
@@ -42,10 +37,7 @@ def main(argv=None):
     ap.add_argument("--voltage-kV", type=float, default=2.0)
     ap.add_argument("--repeat", type=int, default=1, help="runs of each protocol (medians are printed)")
     a = ap.parse_args(argv)
-    over = ["grid.h_min_mm=0.05", "grid.h_max_mm=0.4"] if a.coarse else []
-    case = load_case(CASE, over)
-    problem = build_problem(case)
-    model = get_model(case.electric.model)
+    case, problem, model = pair_case(a.coarse)
     V = a.voltage_kV * 1e3
     pair = CoupledPair(problem, case, model, solver="superlu")
     t0 = time.perf_counter()
