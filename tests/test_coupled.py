@@ -345,3 +345,23 @@ def test_stability_search_finds_a_hopf_mode_behind_slower_stable_modes():
     assert st.eigenvalues[0] == pytest.approx(1.15 + 12.6j, abs=1e-8)
     assert st.frequency_Hz == pytest.approx(12.6 / (2 * np.pi), rel=1e-9)
     assert np.sum(np.isclose(st.eigenvalues, 1.15 + 12.6j)) == 1       # found from two shifts, kept once
+
+
+def test_growing_modes_are_every_unstable_mode_once():
+    """Two growing modes, a real one and a complex pair (listed once), behind stable ones: ``growing_modes``
+    returns both, leading first, and nothing of the stable modes."""
+    import scipy.sparse as sp
+
+    from ehdflow.coupled.stability import leading_eigenvalues
+
+    blocks = [sp.csr_matrix([[-lam]]) for lam in (0.4, *np.linspace(-1.0, -6.0, 12))]
+    blocks += [sp.csr_matrix([[-a, -w], [w, -a]]) for a, w in [(0.9, 5.0), (-1.5, 3.0), (-2.0, 8.0)]]
+    J = sp.block_diag(blocks).tocsc()
+    st = leading_eigenvalues(J, np.ones(J.shape[0]), shifts=(0.0, 0.5 + 5.0j), k=6)
+    assert st.eigenvalues[0] == pytest.approx(0.9 + 5.0j, abs=1e-8) or st.eigenvalues[0] == pytest.approx(
+        0.9 - 5.0j, abs=1e-8)
+    modes = st.growing_modes()
+    assert len(modes) == 2
+    for y, sig in zip(modes, (0.9 + 5.0j, 0.4)):
+        assert np.linalg.norm(J @ y + sig * y) < 1e-8 * np.linalg.norm(y) or \
+            np.linalg.norm(J @ y + np.conj(sig) * y) < 1e-8 * np.linalg.norm(y)

@@ -134,3 +134,27 @@ def test_two_way_pump_point_report_two_pairs():
     assert cmp.steady_both
     assert cmp.max_difference <= TOL_COUPLED, cmp.report()
     assert max(cmp.asymmetry.values()) <= TOL_COUPLED
+
+
+@pytest.mark.slow
+def test_time_averaged_two_pair_state_is_started_off_the_one_pair_periodicity():
+    """The coarse-grid blocked state at 2 kV continued on its own has a growing real mode (1.136 s⁻¹); the
+    two-pair cell has it and a pair-alternating one (1.134 s⁻¹). Both are excited at the start of its time
+    average, so its state need not repeat every pair: measured, its net charge differs from pair to pair by
+    2.5 % of its largest value, and its mean Δp per pair lies 7.7e-4 from the one-pair cell's (32.388 against
+    32.413 Pa, intervals ±0.024 and ±0.034 Pa). Started from the leading mode alone (before), the two-pair
+    state stayed exactly periodic in L and returned the one-pair mean to the last digit."""
+    case0 = load_case(CASE, COARSE)
+    model = get_model(case0.electric.model)
+    out = {}
+    for n in (1, 2):
+        case = with_pairs_per_cell(case0, n)
+        problem = build_problem(case)
+        pair = CoupledPair(problem, case, model, solver="superlu")
+        st = pair.solve_state("blocked", 2000.0)
+        q = pair.system.net_charge(st.x[pair.system.sl_e]).reshape(problem.grid.nx, problem.grid.ny)
+        out[n] = st, pair_asymmetry(q, n)
+    (one, _), (two, asym) = out[1], out[2]
+    assert one.flow_state == two.flow_state == "time_averaged"
+    assert asym > 1e-3
+    assert abs(two.pressure_rise - one.pressure_rise) <= 2 * (one.average.ci95 + two.average.ci95)

@@ -425,21 +425,21 @@ class CoupledPair:
                 x = self._cold(voltage)
         sysm = self.system
         sysm.set_closure(*self._target(branch, voltage))
-        growth, freq, vec = float("nan"), 0.0, None
+        growth, freq, modes = float("nan"), 0.0, None
         if self.check_stability and steady_ok:
             _, J = sysm.evaluate(x, voltage)
             tt = sysm.charge.transit_time(voltage)
             st = leading_eigenvalues(J, sysm.mass(), shifts=tuple(s / tt for s in STABILITY_SHIFTS),
                                      solver="superlu", row_scale=1.0 / sysm.scales(voltage),
                                      col_scale=sysm.unknown_scales(voltage, x))
-            growth, freq, vec = st.growth_rate, st.frequency_Hz, st.vector
+            growth, freq, modes = st.growth_rate, st.frequency_Hz, st.growing_modes()
             if self.log:
                 self.log(f"    {branch} {voltage / 1e3:.4g} kV: leading eigenvalues {np.round(st.eigenvalues[:3], 3)}")
         unstable = steady_ok and self.check_stability and growth > 0
         state = "steady_stable" if steady_ok and not unstable else "steady_unstable"
         average = None
         if self.average and (unstable or not steady_ok):
-            average, x = self._average(branch, voltage, x, vec, freq)
+            average, x = self._average(branch, voltage, x, modes, freq, growth)
             state = "time_averaged"
         q = average.mean if average is not None and branch == "free" else sysm.flow_rate(x)
         dp = average.mean if average is not None and branch != "free" else -float(x[sysm.ig]) * L
@@ -453,18 +453,22 @@ class CoupledPair:
         return CoupledState(branch, voltage, x, info, q, dp, state, growth, freq, average,
                             per_pair(self.problem, power), notes)
 
-    def _average(self, branch, voltage, x, vec, freq):
+    def _average(self, branch, voltage, x, modes, freq, growth=float("nan")):
+        """Time average of ``branch`` at ``voltage`` [V] from ``x`` plus its growing ``modes`` (eigenvectors;
+        all of them, so that an N-pair cell's pair-alternating modes are excited too), the leading one at
+        ``freq`` [Hz] growing at ``growth`` [1/s]. A window lasts 2 periods, 4 transit times or one
+        growth time 1/growth, whichever is longest, so the two burn-in windows let the mode grow."""
         sysm = self.system
         ch = sysm.charge
         tt = ch.transit_time(voltage)
         x0 = np.array(x, float)
-        if vec is not None:
+        xs = sysm.unknown_scales(voltage, x0)
+        for vec in modes or ():                     # every growing mode, 1 % of its scale each
             v = np.real(vec) if np.any(np.real(vec)) else np.imag(vec)
-            xs = sysm.unknown_scales(voltage, x0)
             x0 = x0 + 1e-2 * v / (np.max(np.abs(v / xs)) or 1.0)
-            x0[ch.n:ch.nvar] = np.maximum(x0[ch.n:ch.nvar], 0.0)
+        x0[ch.n:ch.nvar] = np.maximum(x0[ch.n:ch.nvar], 0.0)
         period = 1.0 / freq if freq > 0 else 4.0 * tt
-        window = max(2.0 * period, 4.0 * tt)
+        window = max(2.0 * period, 4.0 * tt, 1.0 / growth if growth > 0 else 0.0)
         dt = min(period / 25.0, tt / 4.0)           # the first step; then from the local error, ≤ period/24
         avg, xe, _ = time_average(sysm, voltage, x0, self.observe(branch), dt, window, rel_ci=self.rel_ci,
                                   solver="superlu", log=self.log, extras=lambda y: power_balance(sysm, y, voltage),

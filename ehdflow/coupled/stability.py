@@ -26,10 +26,23 @@ from ehdflow.coupled.linear import factorize
 
 @dataclass(frozen=True, eq=False)
 class Stability:
-    """Leading eigenvalues σ [1/s] (sorted by real part, largest first) and the eigenvector of the first."""
+    """Leading eigenvalues σ [1/s] (sorted by real part, largest first), the eigenvector of the first
+    and (``vectors``, one column each) those of all."""
 
     eigenvalues: np.ndarray
     vector: np.ndarray
+    vectors: np.ndarray | None = None
+
+    def growing_modes(self) -> list:
+        """Eigenvectors of the modes with Re σ > 0, leading first, one of each complex-conjugate pair."""
+        if self.vectors is None:
+            return [self.vector] if self.growth_rate > 0 else []
+        out, seen = [], []
+        for i, sig in enumerate(self.eigenvalues):
+            if sig.real > 0 and not any(abs(sig - np.conj(t)) <= 1e-8 * abs(sig) for t in seen):
+                seen.append(sig)
+                out.append(self.vectors[:, i])
+        return out
 
     @property
     def growth_rate(self) -> float:
@@ -81,4 +94,4 @@ def leading_eigenvalues(J, mass, shifts=(0.0,), k: int = 6, tol: float = 1e-8, s
             keep.append(i)
     sig, Y = sig[keep], Y[:, keep]
     order = np.argsort(-sig.real)
-    return Stability(sig[order], Y[:, order[0]] if order.size else np.zeros(n))
+    return Stability(sig[order], Y[:, order[0]] if order.size else np.zeros(n), Y[:, order])
