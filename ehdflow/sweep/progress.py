@@ -13,14 +13,7 @@ import statistics
 import sys
 import time
 
-
-def _clock(seconds: float) -> str:
-    if seconds is None or not math.isfinite(seconds):
-        return "--:--"
-    seconds = int(round(seconds))
-    h, rem = divmod(seconds, 3600)
-    m, s = divmod(rem, 60)
-    return f"{h}:{m:02d}:{s:02d}" if h else f"{m:02d}:{s:02d}"
+from ehdflow.io.progress import clock as _clock
 
 
 class Progress:
