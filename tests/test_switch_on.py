@@ -33,3 +33,35 @@ def test_switched_on_pump_settles_on_the_continued_state_at_1_kV(branch):
     assert np.all(np.diff(sw.history.times) > 0) and sw.history.times[-1] == pytest.approx(sw.t_end)
     if branch == "blocked":
         assert abs(pair.system.flow_rate(sw.x_end)) < 1e-12      # no net flow at any instant
+
+
+def test_switch_on_job_writes_its_comparison(tmp_path):
+    """``ehdflow switch-on`` at 1 kV, free branch, coarse grid: the CSV row says the pump reaches the continued
+    state and gives both flows (equal to 1e-6), the history ends at t_end, the JSON carries the configuration,
+    version and input hash, and the figure is written."""
+    import csv
+    import json
+
+    from ehdflow.cli.main import main
+
+    out = tmp_path / "sw"
+    rc = main(["switch-on", str(CASE), "--voltages-kV", "1", "--branches", "free", "--out", str(out), "--quiet",
+               *[a for kv in COARSE for a in ("--set", kv)]])
+    assert rc == 0
+    (row,) = list(csv.DictReader((out / "switch_on.csv").open()))
+    assert row["branch"] == "free" and row["settled"] == "True" and row["same_state"] == "True"
+    assert float(row["switched_on_steady"]) == pytest.approx(float(row["continued"]), rel=1e-6)
+    assert 3.0 < float(row["continued"]) < 10.0                  # mL/min per pair (coarse grid: 5.19)
+    hist = list(csv.DictReader((out / "switch_on_history.csv").open()))
+    assert float(hist[-1]["time_s"]) == pytest.approx(float(row["t_end_s"]))
+    meta = json.loads((out / "switch_on.json").read_text())
+    assert meta["input_hash"] and meta["ehdflow_version"] and meta["config"]["voltages_kV"] == [1.0]
+    assert (out / "switch_on.png").stat().st_size > 10_000
+
+
+def test_switch_on_job_rejects_a_bad_voltage(tmp_path):
+    from ehdflow.errors import CaseError
+    from ehdflow.jobs.switch_on import switch_on_study
+
+    with pytest.raises(CaseError, match="voltages-kV"):
+        switch_on_study(CASE, [-1.0], tmp_path)

@@ -123,3 +123,40 @@ def add_pump_parsers(sub) -> None:
     add_quiet_option(c)
     add_figure_option(c)
     c.set_defaults(func=_cmd_calibrate)
+    add_switch_on_parser(sub)
+
+
+SWITCH_EPILOG = """examples:
+  ehdflow switch-on cases/paper_pump_curve.toml --voltages-kV 1 2 --out out/switch_on
+  ehdflow switch-on cases/paper_pump_curve.toml --voltages-kV 1 --branches free --out out/switch_on
+"""
+
+
+def _cmd_switch_on(args) -> int:
+    from ehdflow.jobs.switch_on import switch_on_study
+
+    out = say(args)
+    d = switch_on_study(args.case, args.voltages_kV, args.out, tuple(args.branches), args.set or (),
+                        log=None if args.quiet else print)
+    for r in d["rows"]:
+        verdict = ("the continued state" if r["same_state"] else
+                   "a different steady state" if r["settled"] else "no steady state (still changing)")
+        out(f"{r['voltage_kV']:g} kV {r['branch']}: switched on from rest, the pump reaches {verdict} "
+            f"({r['quantity']}: continued {r['continued']:.5g}, switched on {r['switched_on_end']:.5g})")
+    out(f"-> {Path(args.out) / 'switch_on.csv'}, switch_on.json, switch_on_history.csv, switch_on.png")
+    return EXIT_OK
+
+
+def add_switch_on_parser(sub) -> None:
+    """``switch-on``: which state a pump switched on at full voltage reaches (ehdflow.jobs.switch_on)."""
+    p = sub.add_parser("switch-on", help="switch the pair cell on from rest and compare with the continued state",
+                       epilog=SWITCH_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("case", help="case TOML file")
+    p.add_argument("--voltages-kV", type=float, nargs="+", required=True, help="voltages [kV]")
+    p.add_argument("--branches", nargs="+", choices=("free", "blocked"), default=["free", "blocked"],
+                   help="closures to switch on (default: free blocked)")
+    p.add_argument("--out", required=True, help="output directory")
+    add_set_option(p)
+    add_quiet_option(p)
+    add_figure_option(p)
+    p.set_defaults(func=_cmd_switch_on)

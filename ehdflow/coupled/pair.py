@@ -456,8 +456,10 @@ class CoupledPair:
     def _average(self, branch, voltage, x, modes, freq, growth=float("nan")):
         """Time average of ``branch`` at ``voltage`` [V] from ``x`` plus its growing ``modes`` (eigenvectors;
         all of them, so that an N-pair cell's pair-alternating modes are excited too), the leading one at
-        ``freq`` [Hz] growing at ``growth`` [1/s]. A window lasts 2 periods, 4 transit times or one
-        growth time 1/growth, whichever is longest, so the two burn-in windows let the mode grow."""
+        ``freq`` [Hz] growing at ``growth`` [1/s]. A window lasts 2 periods or 4 transit times, whichever is
+        longer; for a growing mode that does not oscillate (which drives the state away rather than into a
+        limit cycle about it) also at least one growth time 1/growth, at most 40 transit times, so that the
+        two burn-in windows let it grow."""
         sysm = self.system
         ch = sysm.charge
         tt = ch.transit_time(voltage)
@@ -468,7 +470,9 @@ class CoupledPair:
             x0 = x0 + 1e-2 * v / (np.max(np.abs(v / xs)) or 1.0)
         x0[ch.n:ch.nvar] = np.maximum(x0[ch.n:ch.nvar], 0.0)
         period = 1.0 / freq if freq > 0 else 4.0 * tt
-        window = max(2.0 * period, 4.0 * tt, 1.0 / growth if growth > 0 else 0.0)
+        window = max(2.0 * period, 4.0 * tt)
+        if freq <= 0 and growth > 0:
+            window = max(window, min(1.0 / growth, 40.0 * tt))
         dt = min(period / 25.0, tt / 4.0)           # the first step; then from the local error, ≤ period/24
         avg, xe, _ = time_average(sysm, voltage, x0, self.observe(branch), dt, window, rel_ci=self.rel_ci,
                                   solver="superlu", log=self.log, extras=lambda y: power_balance(sysm, y, voltage),

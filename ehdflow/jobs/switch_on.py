@@ -1,0 +1,112 @@
+"""Branch selection: does a pump switched on at full voltage reach the state the pump curve reports?
+
+For each voltage (ascending) and branch (``free``, ``blocked``) the job
+
+1. continues the branch in voltage from rest, as the pump curve does
+   (``CoupledPair.steady``, stability and averaging off);
+2. integrates the pair cell from rest with the voltage applied at t = 0
+   (``ehdflow.coupled.switch_on``), then runs Newton from the end state;
+3. compares the two: ``settled`` (the run ended near a steady state),
+   ``same_state`` (that steady state is the continued one, to 1e-6 of the
+   unknown scales), the observed quantity of both (Δp per pair [Pa] blocked,
+   Q per pair [mL/min] free, at the 2D section times the depth).
+
+Writes ``switch_on.csv`` (one row per voltage and branch), ``switch_on_history.csv``
+(time_s and the observed value of every run), ``switch_on.json`` (the rows, the full
+configuration, version and input hash) and ``switch_on.png`` (each run's history
+against its continued value).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+COLUMNS = ["voltage_kV", "branch", "quantity", "continued", "switched_on_end", "switched_on_steady", "settled",
+           "same_state", "state_difference", "end_distance", "t_end_s", "steps", "wall_time_s"]
+BRANCHES = ("free", "blocked")
+
+
+def _units(branch):
+    return ("flow_rate_per_pair_mL_min", "mL/min") if branch == "free" else ("pressure_per_pair_Pa", "Pa")
+
+
+def switch_on_study(case_path, voltages_kV, out, branches=BRANCHES, overrides=(), log=None) -> dict:
+    """Switch-on runs at ``voltages_kV`` of ``case_path`` (with ``overrides``) for ``branches``; writes the
+    files of the module docstring into ``out`` and returns the JSON's content."""
+    from ehdflow.config.case import load_case
+    from ehdflow.config.units import KV, ML_PER_MIN, MM
+    from ehdflow.coupled.pair import CoupledPair
+    from ehdflow.coupled.switch_on import switch_on
+    from ehdflow.domain.problem import build_problem
+    from ehdflow.electric.registry import get_model
+    from ehdflow.errors import CaseError
+    from ehdflow.io.atomic import write_json_atomic, write_text_atomic
+    from ehdflow.io.metadata import with_metadata
+    from ehdflow.io.tables import rows_csv_text
+
+    for v in voltages_kV:
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            raise CaseError("--voltages-kV", v, "voltages > 0 kV")
+    for b in branches:
+        if b not in BRANCHES:
+            raise CaseError("--branches", b, f"one of {', '.join(BRANCHES)}")
+    case = load_case(case_path, list(overrides))
+    problem = build_problem(case)
+    model = get_model(case.electric.model)
+    depth = case.geometry.depth_mm * MM
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    pair = CoupledPair(problem, case, model, stability=False, average=False)
+    rows, hist_rows = [], []
+    for v in sorted(float(v) for v in voltages_kV):
+        V = v * KV
+        for b in branches:
+            t0 = time.perf_counter()
+            x, _ = pair.steady(b, V)
+            obs = pair.observe(b)
+            scale = depth / ML_PER_MIN if b == "free" else 1.0     # Q' [m²/s] × depth → mL/min per pair
+            sw = switch_on(pair, b, V, log=log)
+            name, _ = _units(b)
+            rows.append({"voltage_kV": v, "branch": b, "quantity": name, "continued": obs(x) * scale,
+                         "switched_on_end": sw.history.values[-1] * scale,
+                         "switched_on_steady": obs(sw.steady) * scale if sw.steady is not None else None,
+                         "settled": sw.steady is not None, "same_state": sw.matches(x),
+                         "state_difference": sw.difference(x), "end_distance": sw.distance, "t_end_s": sw.t_end,
+                         "steps": len(sw.history.times), "wall_time_s": time.perf_counter() - t0})
+            hist_rows += [{"voltage_kV": v, "branch": b, "time_s": t, "value": val * scale}
+                          for t, val in zip(sw.history.times, sw.history.values)]
+            if log:
+                r = rows[-1]
+                log(f"  {v:g} kV {b}: continued {r['continued']:.5g}, switched on {r['switched_on_end']:.5g} "
+                    f"({'same state' if r['same_state'] else 'settled elsewhere' if r['settled'] else 'not settled'})")
+    write_text_atomic(out / "switch_on.csv", rows_csv_text(rows, COLUMNS))
+    write_text_atomic(out / "switch_on_history.csv",
+                      rows_csv_text(hist_rows, ["voltage_kV", "branch", "time_s", "value"]))
+    _plot(rows, hist_rows, out / "switch_on.png")
+    config = {"case": str(case_path), "overrides": list(overrides), "voltages_kV": list(voltages_kV),
+              "branches": list(branches), "case_config": case.to_dict()}
+    data = {"rows": rows, "units": {"flow_rate_per_pair_mL_min": "mL/min", "pressure_per_pair_Pa": "Pa",
+                                    "state_difference": "max |x − x_cont| / unknown scale"}}
+    full = with_metadata(data, config, case.input_hash(), tool="ehdflow switch-on")
+    write_json_atomic(out / "switch_on.json", full)
+    return full
+
+
+def _plot(rows, hist_rows, path):
+    from ehdflow.io.figures import new_figure, outside_legend, save_figure
+
+    branches = [b for b in BRANCHES if any(r["branch"] == b for r in rows)]
+    fig, axes = new_figure(1, len(branches), figsize=(5.5 * len(branches), 4.0), squeeze=False)
+    for ax, b in zip(axes[0], branches):
+        for i, r in enumerate(x for x in rows if x["branch"] == b):
+            h = [x for x in hist_rows if x["branch"] == b and x["voltage_kV"] == r["voltage_kV"]]
+            line, = ax.plot([x["time_s"] for x in h], [x["value"] for x in h], label=f"{r['voltage_kV']:g} kV")
+            ax.axhline(r["continued"], ls="--", lw=0.8, color=line.get_color())
+        name, unit = _units(b)
+        ax.set_xlabel("time after switch-on [s]")
+        ax.set_ylabel(f"{'Q per pair' if b == 'free' else 'Δp per pair'} [{unit}]")
+        ax.set_title(f"{b}: switched on from rest (dashed: continued state)")
+        outside_legend(ax)
+    return save_figure(fig, path)
