@@ -16,6 +16,7 @@ CASE = ROOT / "cases" / "paper_pump_curve.toml"
 COARSE = ["grid.h_min_mm=0.05", "grid.h_max_mm=0.4"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("branch", ["free", "blocked"])
 def test_switched_on_pump_settles_on_the_continued_state_at_1_kV(branch):
     """Coarse 1.2 mm pair at 1 kV, from rest (Laplace potential, no charge, no flow) with the voltage

@@ -24,9 +24,13 @@ from ehdflow.errors import ConvergenceError
 #: integration time in viscous times h²ρ/μ of the channel (the spin-up of the flow), and at least this many
 #: transit times of the ions
 VISCOUS_TIMES, TRANSIT_TIMES = 6.0, 40.0
-#: largest step in transit times: the error estimate sees a settling state, but a step much longer than
-#: the ions' transit could step over an oscillation of the charge layer (as in ``time_average``)
-MAX_STEP_TRANSITS = 2.0
+#: largest step in transit times (the constant step the time averages used before they became adaptive).
+#: The error estimate sees a settling state, but longer steps step over the cell's oscillations, which BDF2
+#: then damps (by ≈ (ωΔt)⁴/4 a step): at 2 transit times a step the shipped pump's free state at 2 kV, with
+#: a growing 8 Hz mode, settled exactly on its unstable steady state. Even at this step a weakly growing
+#: mode faster than about 1/(2 t_transit) is damped more than it grows, which is why ``ehdflow switch-on``
+#: reports the leading eigenvalue of the state a run settles on.
+MAX_STEP_TRANSITS = 0.25
 
 
 @dataclass(eq=False)

@@ -2,14 +2,17 @@
 
 For each voltage (ascending) and branch (``free``, ``blocked``) the job
 
-1. continues the branch in voltage from rest, as the pump curve does
-   (``CoupledPair.steady``, stability and averaging off);
+1. continues the pump curve's states in voltage from rest and in Q, as the
+   pump curve does (``CoupledPair.steady`` for every state of the
+   characteristic, in its order; stability and averaging off);
 2. integrates the pair cell from rest with the voltage applied at t = 0
    (``ehdflow.coupled.switch_on``), then runs Newton from the end state;
 3. compares the two: ``settled`` (the run ended near a steady state),
    ``same_state`` (that steady state is the continued one, to 1e-6 of the
    unknown scales), the observed quantity of both (Δp per pair [Pa] blocked,
-   Q per pair [mL/min] free, at the 2D section times the depth).
+   Q per pair [mL/min] free, at the 2D section times the depth), and the
+   leading eigenvalue of the state it settled on (a growing mode means the
+   pump oscillates about it: the curve time-averages that state).
 
 Writes ``switch_on.csv`` (one row per voltage and branch), ``switch_on_history.csv``
 (time_s and the observed value of every run), ``switch_on.json`` (the rows, the full
@@ -24,7 +27,8 @@ import time
 from pathlib import Path
 
 COLUMNS = ["voltage_kV", "branch", "quantity", "continued", "switched_on_end", "switched_on_steady", "settled",
-           "same_state", "state_difference", "end_distance", "t_end_s", "steps", "wall_time_s"]
+           "same_state", "state_difference", "end_distance", "growth_rate_1_s", "frequency_Hz", "t_end_s", "steps",
+           "wall_time_s"]
 BRANCHES = ("free", "blocked")
 
 
@@ -62,19 +66,27 @@ def switch_on_study(case_path, voltages_kV, out, branches=BRANCHES, overrides=()
     rows, hist_rows = [], []
     for v in sorted(float(v) for v in voltages_kV):
         V = v * KV
+        t0 = time.perf_counter()
+        continued = {}
+        for b in pair.branches:                      # the pump curve's states, in its order (Q continuation)
+            continued[b], _ = pair.steady(b, V)
+            if b == "free":
+                pair._q0 = pair.system.flow_rate(continued[b])
         for b in branches:
-            t0 = time.perf_counter()
-            x, _ = pair.steady(b, V)
+            x = continued[b]
             obs = pair.observe(b)
             scale = depth / ML_PER_MIN if b == "free" else 1.0     # Q' [m²/s] × depth → mL/min per pair
             sw = switch_on(pair, b, V, log=log)
+            growth, freq = _stability(pair, b, V, sw.steady) if sw.steady is not None else (None, None)
             name, _ = _units(b)
             rows.append({"voltage_kV": v, "branch": b, "quantity": name, "continued": obs(x) * scale,
                          "switched_on_end": sw.history.values[-1] * scale,
                          "switched_on_steady": obs(sw.steady) * scale if sw.steady is not None else None,
                          "settled": sw.steady is not None, "same_state": sw.matches(x),
-                         "state_difference": sw.difference(x), "end_distance": sw.distance, "t_end_s": sw.t_end,
+                         "state_difference": sw.difference(x), "end_distance": sw.distance,
+                         "growth_rate_1_s": growth, "frequency_Hz": freq, "t_end_s": sw.t_end,
                          "steps": len(sw.history.times), "wall_time_s": time.perf_counter() - t0})
+            t0 = time.perf_counter()
             hist_rows += [{"voltage_kV": v, "branch": b, "time_s": t, "value": val * scale}
                           for t, val in zip(sw.history.times, sw.history.values)]
             if log:
@@ -92,6 +104,20 @@ def switch_on_study(case_path, voltages_kV, out, branches=BRANCHES, overrides=()
     full = with_metadata(data, config, case.input_hash(), tool="ehdflow switch-on")
     write_json_atomic(out / "switch_on.json", full)
     return full
+
+
+def _stability(pair, branch, voltage, x):
+    """(growth rate [1/s], frequency [Hz]) of the leading mode of the steady state ``x`` (the curve's search)."""
+    from ehdflow.coupled.pair import STABILITY_SHIFTS
+    from ehdflow.coupled.stability import leading_eigenvalues
+
+    sysm = pair._configure(voltage)
+    sysm.set_closure(*pair._target(branch, voltage))
+    _, J = sysm.evaluate(x, voltage)
+    tt = sysm.charge.transit_time(voltage)
+    st = leading_eigenvalues(J, sysm.mass(), shifts=tuple(s / tt for s in STABILITY_SHIFTS), solver="superlu",
+                             row_scale=1.0 / sysm.scales(voltage), col_scale=sysm.unknown_scales(voltage, x))
+    return st.growth_rate, st.frequency_Hz
 
 
 def _plot(rows, hist_rows, path):
