@@ -66,3 +66,12 @@ def test_switch_on_job_rejects_a_bad_voltage(tmp_path):
 
     with pytest.raises(CaseError, match="voltages-kV"):
         switch_on_study(CASE, [-1.0], tmp_path)
+
+
+def test_switch_on_job_refuses_a_voltage_beyond_breakdown(tmp_path):
+    """The 1.2 mm gap breaks down near 11.3 kV by the paper's law: 30 kV is refused before any solve."""
+    from ehdflow.errors import CaseError
+    from ehdflow.jobs.switch_on import switch_on_study
+
+    with pytest.raises(CaseError, match="breakdown"):
+        switch_on_study(CASE, [30.0], tmp_path)

@@ -137,7 +137,7 @@ def _cmd_switch_on(args) -> int:
 
     out = say(args)
     d = switch_on_study(args.case, args.voltages_kV, args.out, tuple(args.branches), args.set or (),
-                        log=None if args.quiet else print)
+                        log=None if args.quiet else print, allow_breakdown=args.allow_breakdown)
     for r in d["rows"]:
         verdict = ("the continued state" if r["same_state"] else
                    "a different steady state" if r["settled"] else "no steady state (still changing)")
@@ -156,6 +156,8 @@ def add_switch_on_parser(sub) -> None:
     p.add_argument("--branches", nargs="+", choices=("free", "blocked"), default=["free", "blocked"],
                    help="closures to switch on (default: free blocked)")
     p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--allow-breakdown", action="store_true",
+                   help="solve voltages beyond the gap's breakdown voltage (refused by default)")
     add_set_option(p)
     add_quiet_option(p)
     add_figure_option(p)

@@ -36,9 +36,11 @@ def _units(branch):
     return ("flow_rate_per_pair_mL_min", "mL/min") if branch == "free" else ("pressure_per_pair_Pa", "Pa")
 
 
-def switch_on_study(case_path, voltages_kV, out, branches=BRANCHES, overrides=(), log=None) -> dict:
+def switch_on_study(case_path, voltages_kV, out, branches=BRANCHES, overrides=(), log=None,
+                    allow_breakdown: bool = False) -> dict:
     """Switch-on runs at ``voltages_kV`` of ``case_path`` (with ``overrides``) for ``branches``; writes the
-    files of the module docstring into ``out`` and returns the JSON's content."""
+    files of the module docstring into ``out`` and returns the JSON's content. A voltage the breakdown law
+    says the gap cannot hold is refused (``CaseError``) unless ``allow_breakdown``."""
     from ehdflow.config.case import load_case
     from ehdflow.config.units import KV, ML_PER_MIN, MM
     from ehdflow.coupled.pair import CoupledPair
@@ -57,6 +59,13 @@ def switch_on_study(case_path, voltages_kV, out, branches=BRANCHES, overrides=()
         if b not in BRANCHES:
             raise CaseError("--branches", b, f"one of {', '.join(BRANCHES)}")
     case = load_case(case_path, list(overrides))
+    from ehdflow.breakdown import check_breakdown
+
+    for v in voltages_kV:
+        verdict, _, message = check_breakdown(case, float(v) * KV)
+        if verdict == "fails" and not allow_breakdown:
+            raise CaseError("--voltages-kV", v, "below the breakdown voltage of the smallest electrode separation "
+                            "(margin >= 1)", f"{message}; pass --allow-breakdown to solve anyway")
     problem = build_problem(case)
     model = get_model(case.electric.model)
     depth = case.geometry.depth_mm * MM
