@@ -365,3 +365,19 @@ def test_growing_modes_are_every_unstable_mode_once():
     for y, sig in zip(modes, (0.9 + 5.0j, 0.4)):
         assert np.linalg.norm(J @ y + sig * y) < 1e-8 * np.linalg.norm(y) or \
             np.linalg.norm(J @ y + np.conj(sig) * y) < 1e-8 * np.linalg.norm(y)
+
+
+def test_growing_modes_list_a_complex_pair_once():
+    """A real-arithmetic search about 0 returns both members σ, σ̄ of a growing pair; ``growing_modes``
+    lists the pair once (with the real growing mode beside it: two modes, not three)."""
+    import scipy.sparse as sp
+
+    from ehdflow.coupled.stability import leading_eigenvalues
+
+    blocks = [sp.csr_matrix([[-lam]]) for lam in (0.2, -3.0, -4.0, -5.0, -6.0, -7.0, -8.0, -9.0, -10.0)]
+    blocks += [sp.csr_matrix([[-0.3, -0.5], [0.5, -0.3]])]
+    J = sp.block_diag(blocks).tocsc()
+    st = leading_eigenvalues(J, np.ones(J.shape[0]), shifts=(0.0,), k=6)
+    growing = [s for s in st.eigenvalues if s.real > 0]
+    assert len(growing) == 3                              # 0.3 ± 0.5i and 0.2, as the search returns them
+    assert len(st.growing_modes()) == 2

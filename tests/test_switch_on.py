@@ -75,3 +75,30 @@ def test_switch_on_job_refuses_a_voltage_beyond_breakdown(tmp_path):
 
     with pytest.raises(CaseError, match="breakdown"):
         switch_on_study(CASE, [30.0], tmp_path)
+
+
+def test_a_failed_voltage_keeps_the_finished_ones(tmp_path, monkeypatch):
+    """A switch-on run that does not converge at the second voltage leaves a row naming the error; the first
+    voltage's row and history are written and kept."""
+    import csv
+
+    import ehdflow.coupled.switch_on as so
+    from ehdflow.errors import ConvergenceError
+    from ehdflow.jobs.switch_on import switch_on_study
+
+    real = so.switch_on
+
+    def flaky(pair, branch, voltage, **kw):
+        if voltage > 1500.0:
+            raise ConvergenceError("BDF2 at t = 0.1 s, 2 kV: 40 step attempts rejected", [1.0], 1e-8)
+        return real(pair, branch, voltage, **kw)
+
+    monkeypatch.setattr(so, "switch_on", flaky)
+    switch_on_study(CASE, [1.0, 2.0], tmp_path, branches=("free",),
+                    overrides=[*COARSE, "pump.voltage_max_kV=2"])
+    rows = list(csv.DictReader((tmp_path / "switch_on.csv").open()))
+    assert [r["voltage_kV"] for r in rows] == ["1", "2"]
+    assert rows[0]["same_state"] == "True" and not rows[0]["error"]
+    assert "40 step attempts rejected" in rows[1]["error"] and rows[1]["settled"] == "False"
+    hist = list(csv.DictReader((tmp_path / "switch_on_history.csv").open()))
+    assert hist and {h["voltage_kV"] for h in hist} == {"1"}

@@ -69,6 +69,41 @@ def test_variable_step_bdf2_is_exact_for_quadratics_and_its_error_estimate_is_ex
         ec = h * (h + h1) ** 2 / (2 * h + h1)
         ep = (h + h1) * (h + h1 + h2)
         assert exact[2] - x[2] == pytest.approx(-ec / (ec + ep) * (x[2] - xp[2]), rel=1e-8)
+        # the integrator's own estimate (weighted RMS over the three differential unknowns, of which only
+        # x₃ errs), from the history before the step, is that local error
+        est = AdaptiveBDF2(sysm, 0.0, exact_polynomial(t[0]), dt=h, dt_max=1.0, rtol=1.0)
+        est.ts, est.xs = list(t), [exact_polynomial(s) for s in t]
+        assert est._error(x, xp, h) * np.sqrt(3) == pytest.approx(abs(exact[2] - x[2]), rel=1e-8)
+
+
+def test_next_step_follows_the_error_estimate():
+    """After an accepted step with estimate ‖e‖ the next step is 0.9·‖e‖^(−1/3) times it: the tolerance
+    chosen so that ‖e‖ = 0.5 gives 1.134 h; ‖e‖ = 1e-6 gives the cap 2 h; ‖e‖ = 1.5 rejects the step and
+    retries at 0.9·1.5^(−1/3) = 0.786 h."""
+    sysm = polynomial_system()
+    t = np.array([0.1, 0.25, 0.35])
+    h = 0.2
+
+    def run(rtol):
+        r = AdaptiveBDF2(sysm, 0.0, exact_polynomial(t[0]), dt=h, dt_max=10.0, rtol=rtol, tol=1e-12)
+        r.ts, r.xs = list(t), [exact_polynomial(s) for s in t]
+        return r
+
+    probe = run(1.0)
+    _, x, _ = probe.step(t_end=10.0)
+    xp = np.array([np.polyval(np.polyfit(t, [exact_polynomial(s)[i] for s in t], 2), t[-1] + h) for i in range(4)])
+    e1 = AdaptiveBDF2(sysm, 0.0, x, dt=h, dt_max=10.0, rtol=1.0)
+    e1.ts, e1.xs = list(t), [exact_polynomial(s) for s in t]
+    raw = e1._error(x, xp, h)                            # ‖e‖ at rtol = 1
+    for target, factor in [(0.5, 0.9 * 0.5 ** (-1 / 3)), (1e-6, 2.0)]:
+        r = run(raw / target)
+        r.step(t_end=10.0)
+        assert r.t == pytest.approx(t[-1] + h) and r.rejected == 0
+        assert r.dt == pytest.approx(factor * h, rel=1e-9)
+    r = run(raw / 1.5)
+    r.step(t_end=10.0)
+    assert r.rejected == 1
+    assert r.t - t[-1] == pytest.approx(0.9 * 1.5 ** (-1 / 3) * h, rel=1e-9)
 
 
 def oscillator(omega=2 * np.pi, zeta=0.05):

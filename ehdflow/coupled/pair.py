@@ -425,7 +425,7 @@ class CoupledPair:
                 x = self._cold(voltage)
         sysm = self.system
         sysm.set_closure(*self._target(branch, voltage))
-        growth, freq, modes = float("nan"), 0.0, None
+        growth, freq, modes, fastest = float("nan"), 0.0, None, 0.0
         if self.check_stability and steady_ok:
             _, J = sysm.evaluate(x, voltage)
             tt = sysm.charge.transit_time(voltage)
@@ -433,13 +433,14 @@ class CoupledPair:
                                      solver="superlu", row_scale=1.0 / sysm.scales(voltage),
                                      col_scale=sysm.unknown_scales(voltage, x))
             growth, freq, modes = st.growth_rate, st.frequency_Hz, st.growing_modes()
+            fastest = max((abs(s.imag) / (2 * np.pi) for s in st.eigenvalues if s.real > 0), default=0.0)
             if self.log:
                 self.log(f"    {branch} {voltage / 1e3:.4g} kV: leading eigenvalues {np.round(st.eigenvalues[:3], 3)}")
         unstable = steady_ok and self.check_stability and growth > 0
         state = "steady_stable" if steady_ok and not unstable else "steady_unstable"
         average = None
         if self.average and (unstable or not steady_ok):
-            average, x = self._average(branch, voltage, x, modes, freq, growth)
+            average, x = self._average(branch, voltage, x, modes, freq, growth, fastest)
             state = "time_averaged"
         q = average.mean if average is not None and branch == "free" else sysm.flow_rate(x)
         dp = average.mean if average is not None and branch != "free" else -float(x[sysm.ig]) * L
@@ -453,13 +454,14 @@ class CoupledPair:
         return CoupledState(branch, voltage, x, info, q, dp, state, growth, freq, average,
                             per_pair(self.problem, power), notes)
 
-    def _average(self, branch, voltage, x, modes, freq, growth=float("nan")):
+    def _average(self, branch, voltage, x, modes, freq, growth=float("nan"), fastest=0.0):
         """Time average of ``branch`` at ``voltage`` [V] from ``x`` plus its growing ``modes`` (eigenvectors;
         all of them, so that an N-pair cell's pair-alternating modes are excited too), the leading one at
         ``freq`` [Hz] growing at ``growth`` [1/s]. A window lasts 2 periods or 4 transit times, whichever is
         longer; for a growing mode that does not oscillate (which drives the state away rather than into a
         limit cycle about it) also at least one growth time 1/growth, at most 40 transit times, so that the
-        two burn-in windows let it grow."""
+        two burn-in windows let it grow. The step is at most 1/24 of the period of the fastest growing mode
+        (``fastest`` [Hz]; t_transit/4 when none oscillates)."""
         sysm = self.system
         ch = sysm.charge
         tt = ch.transit_time(voltage)
@@ -476,7 +478,8 @@ class CoupledPair:
         dt = min(period / 25.0, tt / 4.0)           # the first step; then from the local error, ≤ period/24
         avg, xe, _ = time_average(sysm, voltage, x0, self.observe(branch), dt, window, rel_ci=self.rel_ci,
                                   solver="superlu", log=self.log, extras=lambda y: power_balance(sysm, y, voltage),
-                                  dt_max=period / STEPS_PER_PERIOD if freq > 0 else tt / 4.0)
+                                  dt_max=1.0 / (STEPS_PER_PERIOD * max(fastest, freq)) if max(fastest, freq) > 0
+                                  else tt / 4.0)
         return avg, xe
 
     def point(self, voltage):

@@ -127,8 +127,8 @@ class AdaptiveBDF2:
     2/11 at a constant step). Its weighted RMS over the unknowns with a time derivative,
     ‖e / (rtol·s)‖ with s the unknown scales of ``system.unknown_scales``, must be ≤ 1: a step
     above is repeated with a smaller h, and the next h is 0.9·‖·‖^(−1/3) times this one (within
-    0.2–2×) and at most ``dt_max``. The first step is backward Euler, the second a constant-step
-    BDF2 with a linear predictor; both are accepted unchecked at the initial ``dt``.
+    0.2–2×) and at most ``dt_max``. The first step is backward Euler, the second BDF2 with a linear
+    predictor; both are accepted without an error estimate (there is no third point yet).
     """
 
     def __init__(self, system, voltage, x0, dt, dt_max, rtol=1e-3, tol=1e-8, max_iter=12, solver="superlu",
@@ -177,16 +177,17 @@ class AdaptiveBDF2:
                 coef = (1 + 2 * w) / ((1 + w) * h)
                 rhs = m * ((1 + w) * xn_1 - w * w / (1 + w) * self.xs[-2]) / h
                 xp = _extrapolate(self.ts, self.xs, tn + h)
-            xp[n:ne] = np.maximum(xp[n:ne], 0.0)
-            x, r, it, ok = _implicit_solve(sysm, self.voltage, xp.copy(), coef, rhs, m, self.scales, self.lin,
+            start = xp.copy()                     # Newton starts from non-negative densities; the error
+            start[n:ne] = np.maximum(start[n:ne], 0.0)   # estimate uses the predictor itself
+            x, r, it, ok = _implicit_solve(sysm, self.voltage, start, coef, rhs, m, self.scales, self.lin,
                                            self.tol, self.max_iter)
             if not ok:
                 self.dt = 0.5 * h
                 self.rejected += 1
                 continue
             err = self._error(x, xp, h) if len(self.ts) == 3 else 0.0
-            if err > 1.0:
-                self.dt = h * max(0.2, 0.9 * err ** (-1.0 / 3.0))
+            if not err <= 1.0:                    # (a NaN estimate is a rejection too)
+                self.dt = h * (max(0.2, 0.9 * err ** (-1.0 / 3.0)) if np.isfinite(err) else 0.2)
                 self.rejected += 1
                 continue
             checked = len(self.ts) == 3
@@ -251,9 +252,9 @@ def time_average(system, voltage, x0, observe, dt, window, burn_in=2, min_window
     """Integrate from ``x0`` and average ``observe`` over whole windows of length ``window`` [s].
 
     The integrator is ``AdaptiveBDF2`` from the step ``dt`` [s], its local error held to
-    ``rtol_time`` of the unknown scales, its step at most ``dt_max`` (default window/16; the caller
-    that knows the period passes period/16, so that BDF2 neither damps an oscillation out nor
-    steps over it). Each sample weighs by
+    ``rtol_time`` of the unknown scales, its step at most ``dt_max`` (default window/16; the pump
+    curve passes period/24 of its fastest growing mode, so that BDF2 neither damps an oscillation
+    out nor steps over it). Each sample weighs by
     the step that ends at it (Σ hᵢ fᵢ / Σ hᵢ over a window): at a constant step the plain mean.
     ``extras(x) -> dict`` of floats, if given, is evaluated after every step of the averaged
     windows (not the burn-in) and averaged over them the same way (``TimeAverage.extras``)."""
