@@ -435,7 +435,8 @@ class CoupledPair:
             growth, freq, modes = st.growth_rate, st.frequency_Hz, st.growing_modes()
             fastest = max((abs(s.imag) / (2 * np.pi) for s in st.eigenvalues if s.real > 0), default=0.0)
             if self.log:
-                self.log(f"    {branch} {voltage / 1e3:.4g} kV: leading eigenvalues {np.round(st.eigenvalues[:3], 3)}")
+                self.log(f"    {branch} {voltage / 1e3:.4g} kV: leading eigenvalues "
+                         f"{np.round(st.eigenvalues[:3], 3)} 1/s")
         unstable = steady_ok and self.check_stability and growth > 0
         state = "steady_stable" if steady_ok and not unstable else "steady_unstable"
         average = None
@@ -476,8 +477,11 @@ class CoupledPair:
         if freq <= 0 and growth > 0:
             window = max(window, min(1.0 / growth, 40.0 * tt))
         dt = min(period / 25.0, tt / 4.0)           # the first step; then from the local error, ≤ period/24
+        unit = "Q [m²/s]" if branch == "free" else "Δp per pair [Pa]"
+        log = (lambda m: self.log(f"    {branch} {voltage / 1e3:.4g} kV, time average of {unit}: {m.strip()}")) \
+            if self.log else None
         avg, xe, _ = time_average(sysm, voltage, x0, self.observe(branch), dt, window, rel_ci=self.rel_ci,
-                                  solver="superlu", log=self.log, extras=lambda y: power_balance(sysm, y, voltage),
+                                  solver="superlu", log=log, extras=lambda y: power_balance(sysm, y, voltage),
                                   dt_max=1.0 / (STEPS_PER_PERIOD * max(fastest, freq)) if max(fastest, freq) > 0
                                   else tt / 4.0)
         return avg, xe

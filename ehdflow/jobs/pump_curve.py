@@ -7,6 +7,7 @@ the status of each and, for more than one, the combined plot.
 
 from __future__ import annotations
 
+import sys
 import time
 from pathlib import Path
 
@@ -27,8 +28,11 @@ def curve_worker(payload: dict, cache_dir: str) -> dict:
     case = load_case(payload["case"], payload["overrides"])
     levels = [0, 1, 2] if case.pump.grid_study else [0]
     # plain lines: several workers may print at once, and the sweep's own bar owns the terminal line
-    progress = StepProgress(payload.get("label", case.case.name), tty=False) if payload.get("progress") else None
-    per_level = compute_levels(case, levels, cache_dir, progress=progress)
+    label = payload.get("label", case.case.name)
+    progress = StepProgress(label, tty=False) if payload.get("progress") else None
+    # inside a voltage (minutes on the shipped grid): each state's leading eigenvalues and time-average windows
+    detail = (lambda m: print(f"{label}: {m.strip()}", file=sys.stderr, flush=True)) if progress else None
+    per_level = compute_levels(case, levels, cache_dir, progress=progress, detail=detail)
     rows = pump_rows(case, per_level, check_breakdown)
     summary = write_curve(payload["out"], case, rows, time.perf_counter() - t0)
     return {"out": payload["out"], "fits": summary["fits"], "breakdown_marked": summary["breakdown_marked"],

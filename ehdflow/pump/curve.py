@@ -88,11 +88,12 @@ def point_inputs_hash(case) -> str:
     return task_key(cfg, __version__)
 
 
-def compute_levels(case, levels, cache_dir=None, log=None, progress=None):
+def compute_levels(case, levels, cache_dir=None, log=None, progress=None, detail=None):
     """Per-voltage records for each grid level (refine_extra values): {level: [record, ...]}.
 
     ``progress(done, total, text)`` (see ``ehdflow.io.progress``) is called after every voltage of
-    every level, cached or computed.
+    every level, cached or computed; ``detail(text)``, if given, receives the solver's lines within a
+    voltage (the coupled solve's eigenvalues and time-average windows).
     """
     cache = PointCache(cache_dir) if cache_dir else None
     voltages = case.pump.voltages()
@@ -114,7 +115,7 @@ def compute_levels(case, levels, cache_dir=None, log=None, progress=None):
                     rec = None
             if rec is None:
                 t0 = time.perf_counter()
-                pt = pair_pump_point(problem, case, float(V), model, state=state)
+                pt = pair_pump_point(problem, case, float(V), model, state=state, log=detail)
                 state = pt.state
                 rec = _point_record(case, problem, pt, float(V))
                 if cache:
