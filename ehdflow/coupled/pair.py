@@ -482,8 +482,7 @@ class CoupledPair:
             if self.log else None
         avg, xe, _ = time_average(sysm, voltage, x0, self.observe(branch), dt, window, rel_ci=self.rel_ci,
                                   solver="superlu", log=log, extras=lambda y: power_balance(sysm, y, voltage),
-                                  dt_max=1.0 / (STEPS_PER_PERIOD * max(fastest, freq)) if max(fastest, freq) > 0
-                                  else tt / 4.0)
+                                  dt_max=1.0 / (STEPS_PER_PERIOD * fastest) if fastest > 0 else tt / 4.0)
         return avg, xe
 
     def point(self, voltage):

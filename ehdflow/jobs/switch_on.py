@@ -118,17 +118,13 @@ def switch_on_study(case_path, voltages_kV, out, branches=BRANCHES, overrides=()
 
 
 def _continue_curve(pair, path):
-    """Continue every state of the curve through the voltages ``path`` [V] (ascending, the last the one
-    wanted), in the curve's order; the reference flow Q₀ of the prescribed-flow states is the steady free
-    flow (the curve, which averages an unstable free state in time, uses that mean instead). Returns
-    {branch: x} at the last voltage."""
-    continued = {}
+    """The curve's states continued through the voltages ``path`` [V] (ascending, the last the one wanted),
+    as ``CoupledPair.point`` solves them (``pair`` has stability and averaging off, so the reference flow Q₀
+    of the prescribed-flow states is the steady free flow; the curve, which averages an unstable free state
+    in time, uses that mean instead). Returns {branch: x} at the last voltage."""
     for V in path:
-        for b in pair.branches:
-            continued[b], _ = pair.steady(b, V)
-            if b == "free":
-                pair._q0 = pair.system.flow_rate(continued[b])
-    return continued
+        states = pair.point(V)
+    return {b: st.x for b, st in states.items()}
 
 
 def _failed_row(v, branch, message):
