@@ -281,7 +281,7 @@ def time_average(system, voltage, x0, observe, dt, window, burn_in=2, min_window
             continue
         t = np.asarray(hist.times[first - 1:] if first else [0.0] + hist.times)
         h, v = np.diff(t), np.asarray(hist.values[first:])
-        means.append(float(np.sum(h * v) / np.sum(h)))
+        means.append(float(np.average(v, weights=h)))
         kept_v.append(v)
         kept_h.append(h)
         mean = float(np.mean(means))
@@ -291,11 +291,11 @@ def time_average(system, voltage, x0, observe, dt, window, burn_in=2, min_window
         done = len(means) >= min_windows and ci <= rel_ci * abs(mean)
         if done or hist.times[-1] >= t_max:
             allv, allh = np.concatenate(kept_v), np.concatenate(kept_h)
-            rms = float(np.sqrt(np.sum(allh * (allv - np.sum(allh * allv) / np.sum(allh)) ** 2) / np.sum(allh)))
+            rms = float(np.sqrt(np.average((allv - np.average(allv, weights=allh)) ** 2, weights=allh)))
             ext = {}
             if samples:
                 wts = allh[-len(samples):]
-                ext = {key: float(np.sum(wts * [d[key] for d in samples]) / np.sum(wts)) for key in samples[0]}
+                ext = {key: float(np.average([d[key] for d in samples], weights=wts)) for key in samples[0]}
             hist.rejected = run.rejected
             return TimeAverage(mean, rms, ci, hist.times[-1] - len(means) * window, hist.times[-1],
                                len(means), bool(done), len(hist.times), hist.factorisations, ext), run.x, hist
