@@ -142,3 +142,26 @@ def test_breakdown_hash_ignores_paths(tmp_path):
     assert digest(p1) == digest(p2)
     p2.write_text("voltage_kV,pressure_Pa\n2,5\n4,21\n")
     assert digest(p2) != digest(p1)
+
+
+def test_wall_cell_height_grades_y_alone():
+    """grid.h_min_y_mm sets the first cell height at the walls and electrode faces and leaves x alone;
+    0 (the default) is h_min_mm; above h_max_mm it is refused, naming the key."""
+    base = build_problem(load_case(CASE, [])).grid
+    same = build_problem(load_case(CASE, ["grid.h_min_y_mm=0.01"])).grid
+    fine = build_problem(load_case(CASE, ["grid.h_min_y_mm=0.001"])).grid
+    assert same.xf.tolist() == base.xf.tolist() and same.yf.tolist() == base.yf.tolist()
+    assert fine.xf.tolist() == base.xf.tolist()
+    dy = fine.dy
+    thickness = load_case(CASE, []).geometry.thickness_mm * MM
+    for y in (0.0, thickness, fine.yf[-1]):                       # walls and the electrodes' top face
+        k = int(abs(fine.yf - y).argmin())
+        near = [dy[j] for j in (k - 1, k) if 0 <= j < dy.size]
+        assert min(near) == pytest.approx(0.001 * MM, rel=0.1)
+    assert fine.ny > base.ny and dy.max() <= base.dy.max() * (1 + 1e-12)
+    with pytest.raises(CaseError) as exc:
+        build_problem(load_case(CASE, ["grid.h_min_y_mm=0.5"]))
+    assert exc.value.key == "grid.h_min_y_mm" and "0.5" in str(exc.value)
+    with pytest.raises(CaseError) as exc:
+        load_case(CASE, ["grid.h_min_y_mm=-1"])
+    assert exc.value.key.endswith("h_min_y_mm")

@@ -49,6 +49,9 @@ class GridSection:
     """Structured grid of the pair cell."""
 
     h_min_mm: float = meta(0.01, "mm", "cell size at electrode edges and walls", lo=1e-5, hi=10.0)
+    h_min_y_mm: float = meta(0.0, "mm", "cell height (across the channel) at the walls and the electrodes' "
+                             "faces, where the Coulomb force of the gap drives a thin wall jet "
+                             "(docs/grid_convergence.md); 0: h_min_mm", lo=0.0, hi=10.0)
     h_max_mm: float = meta(0.1, "mm", "largest cell size", lo=1e-5, hi=10.0)
     growth: float = meta(1.15, "", "cell-to-cell growth ratio away from edges", lo=1.0, hi=2.0)
     refine: int = meta(0, "", "number of uniform 2× refinements applied to the graded grid", lo=0, hi=6)

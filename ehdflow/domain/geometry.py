@@ -247,8 +247,11 @@ def check_grid_budget(cells: int, max_cells: int, flow: bool = False, available:
 
 def pair_grid(geom: PairGeometry, h_min: float, h_max: float, growth: float,
               refine: int = 0, periodic: bool = True, max_cells: int | None = None,
-              flow: bool = False) -> StructuredGrid:
+              flow: bool = False, h_min_y: float | None = None) -> StructuredGrid:
     """Graded grid of the pair cell: faces at every electrode edge, refined towards them.
+
+    Cells grow from ``h_min`` [m] at the electrode edges (x) and from ``h_min_y`` (default
+    ``h_min``) at the walls and the electrodes' faces (y) to ``h_max``.
 
     A multi-pair cell gets the one-pair x faces repeated ``pairs_per_cell``
     times (identical cells in every pair). With ``max_cells`` the size of the
@@ -267,12 +270,13 @@ def pair_grid(geom: PairGeometry, h_min: float, h_max: float, growth: float,
             y = e.thickness if e.wall == "bottom" else geom.height - e.thickness
             ys.append(y)
             refine_y.append(y)
-    if max_cells is not None and max(geom.length, geom.height) / h_min > max_cells:  # even one row is too long
-        check_grid_budget(int(max(geom.length, geom.height) / h_min), max_cells, flow)
+    h_min_y = h_min if h_min_y is None else h_min_y
+    if max_cells is not None and max(geom.length / h_min, geom.height / h_min_y) > max_cells:  # one row too long
+        check_grid_budget(int(max(geom.length / h_min, geom.height / h_min_y)), max_cells, flow)
     xf = graded_faces(xs, refine_x, h_min, h_max, growth)
     if n_pairs > 1:
         xf = np.concatenate([xf[:-1] + k * L1 for k in range(n_pairs)] + [[geom.length]])
-    yf = graded_faces(ys, refine_y, h_min, h_max, growth)
+    yf = graded_faces(ys, refine_y, h_min_y, h_max, growth)
     if max_cells is not None:
         check_grid_budget((len(xf) - 1) * (len(yf) - 1) * 4 ** int(refine), max_cells, flow)
     grid = StructuredGrid(xf, yf, periodic)

@@ -88,8 +88,12 @@ def build_problem(case: Case, refine_extra: int = 0) -> PairProblem:
         from ehdflow.errors import CaseError
 
         raise CaseError("grid.h_min_mm", g.h_min_mm, f"<= grid.h_max_mm = {g.h_max_mm:g} mm")
+    if g.h_min_y_mm > g.h_max_mm:
+        from ehdflow.errors import CaseError
+
+        raise CaseError("grid.h_min_y_mm", g.h_min_y_mm, f"<= grid.h_max_mm = {g.h_max_mm:g} mm (0: h_min_mm)")
     grid = pair_grid(geom, g.h_min_mm * MM, g.h_max_mm * MM, g.growth, g.refine + refine_extra, g.periodic,
-                     max_cells=g.max_cells, flow=case.flow.enabled)
+                     max_cells=g.max_cells, flow=case.flow.enabled, h_min_y=(g.h_min_y_mm or g.h_min_mm) * MM)
     check_gap_resolution(geom, grid)
     check_peak_distance(geom, case.output.peak_field_distance_mm * MM, g.h_min_mm * MM)
     tags = tag_grid(geom, grid)
