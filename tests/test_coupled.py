@@ -12,13 +12,14 @@ import pytest
 from scipy.constants import epsilon_0
 
 from ehdflow.config.case import case_from_dict, load_case
-from ehdflow.coupled.newton import newton_steady
+from ehdflow.coupled.newton import attained, newton_steady
 from ehdflow.coupled.pair import CoupledPair
 from ehdflow.coupled.system import CoupledSystem
 from ehdflow.coupled.transient import batch_interval, bdf2
 from ehdflow.domain.problem import build_problem
 from ehdflow.electric.charge.plates import plate_problem
 from ehdflow.electric.registry import get_model
+from ehdflow.errors import ConvergenceError
 from ehdflow.pump.pair import pair_pump_point
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -381,3 +382,21 @@ def test_growing_modes_list_a_complex_pair_once():
     growing = [s for s in st.eigenvalues if s.real > 0]
     assert len(growing) == 3                              # 0.3 ± 0.5i and 0.2, as the search returns them
     assert len(st.growing_modes()) == 2
+
+
+def test_newton_stops_at_its_round_off_floor():
+    """A tolerance below what the arithmetic can resolve: Newton stops where every residual component
+    is at its round-off floor ε(|J||x|)_i (flagged), at the state a reachable tolerance gives; a state
+    that is merely close is not accepted (one iteration from the cold start raises)."""
+    _, _, _, cs, x0 = _system()
+    cs.set_closure("gradient", 0.0)
+    x_ref, info_ref = newton_steady(cs, 1000.0, x0, tol=1e-12, solver="superlu", max_iter=80, newton_switch=1e-2)
+    assert not info_ref.round_off_limited
+    x, info = newton_steady(cs, 1000.0, x0, tol=1e-14, solver="superlu", max_iter=80, newton_switch=1e-2)
+    assert info.round_off_limited and 1e-14 < info.residuals[-1] <= 1e-12
+    scale = cs.unknown_scales(1000.0, x_ref)
+    assert np.max(np.abs(x - x_ref) / scale) < 1e-9
+    R, J = cs.evaluate(x, 1000.0)
+    assert attained(R, J, x, cs.scales(1000.0), 1e-14)
+    with pytest.raises(ConvergenceError):
+        newton_steady(cs, 1000.0, x0, tol=1e-14, solver="superlu", max_iter=3, newton_switch=1e-2)

@@ -38,10 +38,27 @@ class CoupledInfo:
     krylov_iterations: int = 0
     wall_time: float = 0.0
     linear_time: float = 0.0
+    #: True when the last solve stopped at its round-off floor above ``tol`` (``attained``)
+    round_off_limited: bool = False
 
 
 def scaled_norm(R, scales) -> float:
     return float(np.max(np.abs(R / scales)))
+
+
+#: the round-off test (``attained``) applies only within this factor of the tolerance
+ROUND_OFF_WINDOW = 100.0
+
+
+def attained(R, J, x, scales, tol) -> bool:
+    """True when every residual component is at ``tol`` (scaled) or at its round-off floor
+    ε (|J| |x|)_i, the accuracy to which a sum of terms of that size can be evaluated.
+
+    On fine graded grids (first cells below about 1 µm beside 0.1 mm ones) that floor of the
+    species rows reaches a few 1e-8 in scaled units, above the default tolerance 1e-8, and Newton
+    then stalls there although the state is as converged as the arithmetic allows."""
+    floor = np.finfo(float).eps * (abs(J) @ np.abs(x))
+    return bool(np.all(np.abs(R) <= np.maximum(tol * scales, floor)))
 
 
 #: with ``fail_fast``, plain Newton gives up when two steps reduce the residual by less than this factor
@@ -87,8 +104,18 @@ def newton_steady(system, voltage, x0, tol=1e-9, max_iter=60, dtau0=1.0, newton_
     if start == "newton":
         newton_switch = np.inf
     factored_at = None                   # Δτ of the last factorisation (inf: plain Newton)
-    for it in range(1, max_iter + 1):
+    info.round_off_limited = False
+
+    def done():                          # R, J are those of x here
         if r <= tol:
+            return True
+        if r <= ROUND_OFF_WINDOW * tol and attained(R, J, x, scales, tol):
+            info.round_off_limited = True
+            return True
+        return False
+
+    for it in range(1, max_iter + 1):
+        if done():
             break
         pseudo = r > newton_switch
         A = J + sp.diags(mass / dtau) if pseudo else J
@@ -146,7 +173,7 @@ def newton_steady(system, voltage, x0, tol=1e-9, max_iter=60, dtau0=1.0, newton_
     info.linear_time += lin.factor_time - tf0
     info.krylov_iterations += lin.krylov_iterations - k0
     info.wall_time += time.perf_counter() - t0
-    if r <= tol:
+    if done():
         return x, info
     raise ConvergenceError(f"{what} at {voltage / 1e3:.4g} kV", info.residuals, tol, state=x, hint=NEWTON_HINT)
 
