@@ -387,7 +387,8 @@ def test_growing_modes_list_a_complex_pair_once():
 def test_newton_stops_at_its_round_off_floor():
     """A tolerance below what the arithmetic can resolve: Newton stops where every residual component
     is at its round-off floor ε(|J||x|)_i (flagged), at the state a reachable tolerance gives; a state
-    that is merely close is not accepted (one iteration from the cold start raises)."""
+    that is merely close is not accepted (a component at 50x its floor; three iterations from the cold
+    start raise)."""
     _, _, _, cs, x0 = _system()
     cs.set_closure("gradient", 0.0)
     x_ref, info_ref = newton_steady(cs, 1000.0, x0, tol=1e-12, solver="superlu", max_iter=80, newton_switch=1e-2)
@@ -397,6 +398,17 @@ def test_newton_stops_at_its_round_off_floor():
     scale = cs.unknown_scales(1000.0, x_ref)
     assert np.max(np.abs(x - x_ref) / scale) < 1e-9
     R, J = cs.evaluate(x, 1000.0)
-    assert attained(R, J, x, cs.scales(1000.0), 1e-14)
+    scales = cs.scales(1000.0)
+    assert attained(R, J, x, scales, 1e-14)
+    # one residual component pushed to 50x its floor, still inside the tolerance window: not attained
+    J = J.tocsr()
+    floor = 4.0 * np.finfo(float).eps * (abs(J) @ np.abs(x))
+    i = int(np.argmax(floor / scales))
+    row = J.getrow(i)
+    j = int(row.indices[np.argmax(np.abs(row.data))])
+    x_bad = x.copy()
+    x_bad[j] += 50.0 * floor[i] / J[i, j]
+    R_bad, J_bad = cs.evaluate(x_bad, 1000.0)
+    assert not attained(R_bad, J_bad, x_bad, scales, 1e-14)
     with pytest.raises(ConvergenceError):
         newton_steady(cs, 1000.0, x0, tol=1e-14, solver="superlu", max_iter=3, newton_switch=1e-2)

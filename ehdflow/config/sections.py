@@ -48,7 +48,8 @@ class ElectricSection:
 class GridSection:
     """Structured grid of the pair cell."""
 
-    h_min_mm: float = meta(0.01, "mm", "cell size at electrode edges and walls", lo=1e-5, hi=10.0)
+    h_min_mm: float = meta(0.01, "mm", "cell size at electrode edges, and at the walls unless h_min_y_mm is set",
+                           lo=1e-5, hi=10.0)
     h_min_y_mm: float = meta(0.0, "mm", "cell height (across the channel) at the walls and the electrodes' "
                              "faces, where the Coulomb force of the gap drives a thin wall jet "
                              "(docs/grid_convergence.md); 0: h_min_mm", lo=0.0, hi=10.0)

@@ -48,16 +48,20 @@ def scaled_norm(R, scales) -> float:
 
 #: the round-off test (``attained``) applies only within this factor of the tolerance
 ROUND_OFF_WINDOW = 100.0
+#: the round-off floor in units of ε(|J||x|): one-ulp changes of x move R by up to about 2 of them
+ROUND_OFF_FACTOR = 4.0
 
 
 def attained(R, J, x, scales, tol) -> bool:
     """True when every residual component is at ``tol`` (scaled) or at its round-off floor
-    ε (|J| |x|)_i, the accuracy to which a sum of terms of that size can be evaluated.
+    4ε (|J| |x|)_i, the accuracy to which a sum of terms of that size can be evaluated (one-ulp
+    changes of x move R by up to about 2ε(|J||x|)_i; constant terms, which |J||x| omits, only
+    make the floor smaller, the safe side).
 
     On fine graded grids (first cells below about 1 µm beside 0.1 mm ones) that floor of the
     species rows reaches a few 1e-8 in scaled units, above the default tolerance 1e-8, and Newton
     then stalls there although the state is as converged as the arithmetic allows."""
-    floor = np.finfo(float).eps * (abs(J) @ np.abs(x))
+    floor = ROUND_OFF_FACTOR * np.finfo(float).eps * (abs(J) @ np.abs(x))
     return bool(np.all(np.abs(R) <= np.maximum(tol * scales, floor)))
 
 

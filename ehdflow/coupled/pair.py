@@ -411,6 +411,9 @@ class CoupledPair:
         try:
             x, info = self.steady(branch, voltage)
             steady_ok = True
+            if info.round_off_limited:
+                notes.append(f"{branch} state at {voltage / 1e3:.4g} kV: Newton stopped at its round-off floor, "
+                             f"scaled residual {info.residuals[-1]:.2e} above the tolerance {self.tol:.1e}")
         except ConvergenceError as exc:
             if not self.average:
                 raise
