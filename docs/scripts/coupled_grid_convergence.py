@@ -6,7 +6,7 @@ Each grid solves the free state (Q₀) and the blocked state (Δp₀) of the shi
 curve's own continuation (`CoupledPair.steady`), without the stability check. Results are
 appended to the JSON after every grid, so an interrupted run resumes where it stopped:
 
-    python docs/scripts/coupled_grid_convergence.py            # every grid below (about two hours on 2 cores)
+    python docs/scripts/coupled_grid_convergence.py            # every grid below (about three hours on 2 cores)
     python docs/scripts/coupled_grid_convergence.py --plot     # only the figure and tables from the JSON
 """
 
