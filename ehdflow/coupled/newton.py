@@ -118,8 +118,10 @@ def newton_steady(system, voltage, x0, tol=1e-9, max_iter=60, dtau0=1.0, newton_
             return True
         return False
 
+    converged = False
     for it in range(1, max_iter + 1):
         if done():
+            converged = True
             break
         pseudo = r > newton_switch
         A = J + sp.diags(mass / dtau) if pseudo else J
@@ -177,7 +179,7 @@ def newton_steady(system, voltage, x0, tol=1e-9, max_iter=60, dtau0=1.0, newton_
     info.linear_time += lin.factor_time - tf0
     info.krylov_iterations += lin.krylov_iterations - k0
     info.wall_time += time.perf_counter() - t0
-    if done():
+    if converged or done():                  # done(): the last step of the loop may have converged
         return x, info
     raise ConvergenceError(f"{what} at {voltage / 1e3:.4g} kV", info.residuals, tol, state=x, hint=NEWTON_HINT)
 

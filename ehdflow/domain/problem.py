@@ -84,14 +84,12 @@ def build_problem(case: Case, refine_extra: int = 0) -> PairProblem:
     """Lay out the pair cell of ``case`` on its graded grid and tag the electrodes."""
     geom = build_pair_geometry(case.geometry)
     g = case.grid
-    if g.h_min_mm > g.h_max_mm:
-        from ehdflow.errors import CaseError
+    for key, value in (("h_min_mm", g.h_min_mm), ("h_min_y_mm", g.h_min_y_mm)):
+        if value > g.h_max_mm:
+            from ehdflow.errors import CaseError
 
-        raise CaseError("grid.h_min_mm", g.h_min_mm, f"<= grid.h_max_mm = {g.h_max_mm:g} mm")
-    if g.h_min_y_mm > g.h_max_mm:
-        from ehdflow.errors import CaseError
-
-        raise CaseError("grid.h_min_y_mm", g.h_min_y_mm, f"<= grid.h_max_mm = {g.h_max_mm:g} mm (0: h_min_mm)")
+            raise CaseError(f"grid.{key}", value, f"<= grid.h_max_mm = {g.h_max_mm:g} mm"
+                            + (" (0: h_min_mm)" if key == "h_min_y_mm" else ""))
     grid = pair_grid(geom, g.h_min_mm * MM, g.h_max_mm * MM, g.growth, g.refine + refine_extra, g.periodic,
                      max_cells=g.max_cells, flow=case.flow.enabled, h_min_y=(g.h_min_y_mm or g.h_min_mm) * MM)
     check_gap_resolution(geom, grid)
