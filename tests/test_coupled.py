@@ -126,6 +126,17 @@ def test_states_bracket_the_characteristic(point):
         assert st.flow_state in ("steady_stable", "steady_unstable", "time_averaged")
 
 
+def test_steady_free_and_blocked_are_the_point_s_states(point):
+    """The grid study's pair of numbers (free, then blocked continued from it in Q, no stability check)
+    are the pump point's Q₀ and Δp₀, reached through its prescribed-flow states, to 1e-6."""
+    case, problem, _, states = point
+    fresh = CoupledPair(problem, case, get_model(case.electric.model), solver="superlu", stability=False,
+                        average=False)
+    q0, dp0 = fresh.steady_free_and_blocked(1000.0)
+    assert q0 == pytest.approx(states["free"].flow_rate, rel=1e-6)
+    assert dp0 == pytest.approx(states["blocked"].pressure_rise, rel=1e-6)
+
+
 def test_two_way_changes_the_one_way_numbers(point):
     """The flow convects the charge: at 1 kV on HFE-7300 one-way Stokes overstates Q0 and dp0."""
     case, problem, _, states = point
@@ -346,6 +357,23 @@ def test_stability_search_finds_a_hopf_mode_behind_slower_stable_modes():
     assert st.eigenvalues[0] == pytest.approx(1.15 + 12.6j, abs=1e-8)
     assert st.frequency_Hz == pytest.approx(12.6 / (2 * np.pi), rel=1e-9)
     assert np.sum(np.isclose(st.eigenvalues, 1.15 + 12.6j)) == 1       # found from two shifts, kept once
+
+
+def test_stability_shifts_on_threads_give_the_serial_result():
+    """The shifts of one search run on threads (one per shift) and are merged in shift order: the
+    eigenvalues and vectors equal those of the serial search bit for bit, on the coarse pair cell's
+    Jacobian (a real factorisation and two complex ones)."""
+    from ehdflow.coupled.stability import leading_eigenvalues
+
+    _, _, _, cs, x0 = _system()
+    cs.set_closure("gradient", 0.0)
+    _, J = cs.evaluate(x0, 1000.0)
+    shifts = (0.0, 3.0 + 6.0j, 3.0 + 18.0j)
+    serial = leading_eigenvalues(J, cs.mass(), shifts=shifts, k=4, threads=1)
+    threaded = leading_eigenvalues(J, cs.mass(), shifts=shifts, k=4, threads=3)
+    assert serial.eigenvalues.size >= 4
+    np.testing.assert_array_equal(threaded.eigenvalues, serial.eigenvalues)
+    np.testing.assert_array_equal(threaded.vectors, serial.vectors)
 
 
 def test_growing_modes_are_every_unstable_mode_once():

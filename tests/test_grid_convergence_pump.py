@@ -25,10 +25,7 @@ def _free_and_blocked(overrides):
     case = load_case(CASE, [*BASE, *overrides])
     pair = CoupledPair(build_problem(case), case, get_model(case.electric.model), solver="superlu",
                        stability=False, average=False)
-    x, _ = pair.steady("free", 1e3)
-    pair._q0 = q0 = pair.observe("free")(x)
-    x, _ = pair.steady("blocked", 1e3)
-    return q0, pair.observe("blocked")(x)
+    return pair.steady_free_and_blocked(1e3)
 
 
 @pytest.mark.slow

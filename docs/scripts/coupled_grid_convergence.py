@@ -76,11 +76,7 @@ def solve(overrides, level):
     pair = CoupledPair(problem, case, get_model(case.electric.model), solver="superlu",
                        stability=False, average=False)
     t0 = time.perf_counter()
-    x, _ = pair.steady("free", VOLTAGE)
-    q0 = pair.observe("free")(x)
-    pair._q0 = q0
-    x, _ = pair.steady("blocked", VOLTAGE)
-    dp0 = pair.observe("blocked")(x)
+    q0, dp0 = pair.steady_free_and_blocked(VOLTAGE)
     g = problem.grid
     h_min = float(min(np.diff(g.xf).min(), np.diff(g.yf).min()))
     return {"nx": g.nx, "ny": g.ny, "h_min_um": h_min * 1e6,

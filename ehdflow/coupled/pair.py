@@ -488,6 +488,14 @@ class CoupledPair:
                                   dt_max=1.0 / (STEPS_PER_PERIOD * fastest) if fastest > 0 else tt / 4.0)
         return avg, xe
 
+    def steady_free_and_blocked(self, voltage) -> tuple:
+        """Steady Q₀ [m²/s] and Δp₀ per pair [Pa] at ``voltage`` [V]: the free state, then the blocked one
+        continued from it in Q (no stability check, no time average: a grid study's pair of numbers)."""
+        x, _ = self.steady("free", voltage)
+        self._q0 = q0 = self.observe("free")(x)
+        x, _ = self.steady("blocked", voltage)
+        return q0, self.observe("blocked")(x)
+
     def point(self, voltage):
         """The states at ``voltage`` [V] in solve order (``branches``): {branch: CoupledState}."""
         out = {}
