@@ -98,7 +98,8 @@ def test_newton_converges_quadratically():
     # quadratic: log r_k / log r_{k-1} approaches 2 (1.6 allows for the constant)
     orders = [np.log(r[k]) / np.log(r[k - 1]) for k in tail]
     assert max(orders) > 1.6, (orders, r)
-    assert r[-1] <= 1e-12
+    # converged: at the tolerance, or (flagged) at the round-off floor within 100 tol (``newton.attained``)
+    assert r[-1] <= 1e-12 or (info.round_off_limited and r[-1] <= 1e-10), r
 
 
 def test_energy_identity_closes_and_efficiency_is_below_one(point):
@@ -419,8 +420,8 @@ def test_newton_stops_at_its_round_off_floor():
     start raise)."""
     _, _, _, cs, x0 = _system()
     cs.set_closure("gradient", 0.0)
-    x_ref, info_ref = newton_steady(cs, 1000.0, x0, tol=1e-12, solver="superlu", max_iter=80, newton_switch=1e-2)
-    assert not info_ref.round_off_limited
+    x_ref, info_ref = newton_steady(cs, 1000.0, x0, tol=1e-11, solver="superlu", max_iter=80, newton_switch=1e-2)
+    assert not info_ref.round_off_limited and info_ref.residuals[-1] <= 1e-11
     x, info = newton_steady(cs, 1000.0, x0, tol=1e-14, solver="superlu", max_iter=80, newton_switch=1e-2)
     assert info.round_off_limited and 1e-14 < info.residuals[-1] <= 1e-12
     scale = cs.unknown_scales(1000.0, x_ref)

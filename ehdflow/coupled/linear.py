@@ -140,19 +140,47 @@ class ReusedFactorisation:
         if bnorm == 0.0:
             return np.zeros_like(b)
         A = sp.csr_matrix(A)
-        n = b.size
-        op = spla.LinearOperator((n, n), matvec=lambda y: r * (A @ (c * y)), dtype=float)
-        pre = spla.LinearOperator((n, n), matvec=f.lu.solve, dtype=float)
         y0 = f.lu.solve(bs)                       # the old factors' direct answer as the initial guess
-        count = [0]
+        y, its, res = fgmres(lambda y: r * (A @ (c * y)), f.lu.solve, bs, y0, rtol * bnorm, self.max_krylov)
+        self.krylov_iterations += its
+        return c * y if res <= rtol * bnorm else None
 
-        def cb(_):
-            count[0] += 1
 
-        y, _ = spla.gmres(op, bs, x0=y0, rtol=rtol * 0.5, atol=0.0, restart=self.max_krylov,
-                          maxiter=1, M=pre, callback=cb, callback_type="pr_norm")
-        self.krylov_iterations += count[0]
-        res = float(np.max(np.abs(op.matvec(y) - bs)))
-        if np.isfinite(res) and res <= rtol * bnorm:
-            return c * y
-        return None
+def fgmres(matvec, psolve, b, x0, atol: float, max_iter: int):
+    """Right-preconditioned (flexible) GMRES without restart: (x, iterations, max|b − A x|), stopping as
+    soon as max|b − A x| ≤ ``atol`` (the true residual, checked every iteration), else after
+    ``max_iter`` iterations with the minimal-residual x of the last Krylov space.
+
+    One preconditioner solve ``psolve`` per iteration and none besides: the preconditioned
+    directions z_k = P⁻¹v_k are kept, so x = x0 + Z y needs no final solve, and the start
+    r0 = b − A x0 needs none either. (``scipy.sparse.linalg.gmres`` also applies the
+    preconditioner to b and to r0 in every call: three solves where this takes one, at the one
+    to three iterations a reused factorisation needs; ``benchmarks/bench_coupled.py``.) Modified
+    Gram–Schmidt; the small least-squares problem is solved every iteration."""
+    x = np.asarray(x0, float)
+    r0 = b - matvec(x)
+    res = float(np.max(np.abs(r0)))
+    beta = float(np.linalg.norm(r0))
+    if not np.isfinite(beta) or res <= atol or max_iter <= 0:
+        return x, 0, res if np.isfinite(beta) else float("inf")
+    V, Z = [r0 / beta], []
+    H = np.zeros((max_iter + 1, max_iter))
+    for k in range(max_iter):
+        z = psolve(V[k])
+        Z.append(z)
+        w = matvec(z)
+        for j in range(k + 1):
+            H[j, k] = float(np.dot(w, V[j]))
+            w = w - H[j, k] * V[j]
+        H[k + 1, k] = float(np.linalg.norm(w))
+        e = np.zeros(k + 2)
+        e[0] = beta
+        y = np.linalg.lstsq(H[:k + 2, :k + 1], e, rcond=None)[0]
+        x = x0 + np.column_stack(Z) @ y
+        res = float(np.max(np.abs(b - matvec(x))))
+        if not np.isfinite(res):
+            return x, k + 1, float("inf")
+        if res <= atol or not H[k + 1, k] > 0.0:
+            return x, k + 1, res
+        V.append(w / H[k + 1, k])
+    return x, max_iter, res
