@@ -413,6 +413,23 @@ def test_growing_modes_list_a_complex_pair_once():
     assert len(st.growing_modes()) == 2
 
 
+def test_stagnation_is_a_best_residual_that_did_not_halve_in_the_window():
+    """A cycling Newton history (the blocked pump near 3.1 kV: 3.2e-4, 5.7e-4, 2.2e-3 repeated) stagnates
+    once the window has passed; a slowly converging one (a factor 0.96 an iteration, halving in 17)
+    does not, nor does a history shorter than the window, nor one whose best value is recent."""
+    from ehdflow.coupled.newton import STAGNATION_WINDOW, stagnated
+
+    w = STAGNATION_WINDOW
+    cycle = [1e-2, 3e-3] + [3.2e-4, 5.7e-4, 2.2e-3] * 10
+    assert not stagnated(cycle[:w])
+    assert stagnated(cycle)
+    slow = [1e-2 * 0.96 ** k for k in range(3 * w)]
+    assert not any(stagnated(slow[:k]) for k in range(1, len(slow) + 1))
+    late = [1e-3] * w + [4e-4]
+    assert not stagnated(late)
+    assert stagnated([1e-3] * (w + 1))
+
+
 def test_newton_stops_at_its_round_off_floor():
     """A tolerance below what the arithmetic can resolve: Newton stops where every residual component
     is at its round-off floor ε(|J||x|)_i (flagged), at the state a reachable tolerance gives; a state

@@ -16,8 +16,10 @@ its diagonal, so COLAMD column ordering with partial pivoting is used.
 of one continuation step, the time steps of a BDF2 run): GMRES on the
 equilibrated matrix, preconditioned by the LU factors of an earlier one, and
 a fresh factorisation only when GMRES needs more than ``max_krylov``
-iterations. One factorisation of the shipped pair Jacobian costs about ten
-preconditioned GMRES iterations (``benchmarks/bench_coupled.py``).
+iterations. The GMRES is ``fgmres`` below (one LU solve per iteration and
+none besides; scipy's ``gmres`` also solves with b and with r0 in every call,
+which doubled the solves at the one to three iterations a reused
+factorisation needs: ``benchmarks/bench_krylov.py``).
 """
 
 from __future__ import annotations
