@@ -12,8 +12,7 @@ h_min 0.05 mm, h_max 0.4 mm) and prints medians and ratios:
   ``flow.max_coupling`` iterations is reported with its last change;
 - one sparse factorisation of the monolithic Jacobian: SuperLU (COLAMD)
   against PARDISO when ``pypardiso`` is installed;
-- one BDF2 step (chord Newton) and one stability check (shift-invert Arnoldi at the
-  pump's three shifts), on one thread against one thread per shift.
+- one BDF2 step (chord Newton) and one stability check (shift-invert Arnoldi).
 
     python benchmarks/bench_coupled.py [--coarse] [--repeat 3] [--voltage-kV 1]
 """
@@ -28,8 +27,8 @@ import numpy as np
 from _pair_case import pair_case  # the benchmarks folder is on sys.path
 
 from ehdflow.coupled.linear import ReusedFactorisation, factorize, pardiso_available
-from ehdflow.coupled.pair import STABILITY_SHIFTS, CoupledPair
-from ehdflow.coupled.stability import leading_eigenvalues, search_threads
+from ehdflow.coupled.pair import CoupledPair
+from ehdflow.coupled.stability import leading_eigenvalues
 from ehdflow.coupled.transient import bdf2
 from ehdflow.errors import ConvergenceError
 from ehdflow.pump.pair import pair_pump_point
@@ -118,14 +117,8 @@ def main(argv=None):
     tt = sysm.charge.transit_time(V)
     t_bdf, _ = _median(lambda: bdf2(sysm, V, x, tt / 20, 5, lambda y: 0.0, solver="superlu"), 1)
     print(f"BDF2: {t_bdf / 5:.3f} s per step (dt = transit time / 20)")
-    shifts = tuple(s / tt for s in STABILITY_SHIFTS)
-    scaled = dict(row_scale=1.0 / sysm.scales(V), col_scale=sysm.unknown_scales(V, x))
-    t_eig1, st1 = _median(lambda: leading_eigenvalues(J, sysm.mass(), shifts=shifts, threads=1, **scaled), a.repeat)
-    t_eig, st = _median(lambda: leading_eigenvalues(J, sysm.mass(), shifts=shifts, **scaled), a.repeat)
-    same = np.array_equal(st.eigenvalues, st1.eigenvalues)
-    print(f"stability check (the pump's {len(shifts)} shifts): one thread {t_eig1:.2f} s, "
-          f"{search_threads(len(shifts))} threads {t_eig:.2f} s (ratio {t_eig1 / t_eig:.2f}, same eigenvalues: "
-          f"{same}), leading eigenvalue {np.round(st.eigenvalues[0], 3)} 1/s")
+    t_eig, st = _median(lambda: leading_eigenvalues(J, sysm.mass()), 1)
+    print(f"stability check: {t_eig:.2f} s, leading eigenvalue {np.round(st.eigenvalues[0], 3)} 1/s")
 
 
 if __name__ == "__main__":

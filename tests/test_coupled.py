@@ -360,23 +360,6 @@ def test_stability_search_finds_a_hopf_mode_behind_slower_stable_modes():
     assert np.sum(np.isclose(st.eigenvalues, 1.15 + 12.6j)) == 1       # found from two shifts, kept once
 
 
-def test_stability_shifts_on_threads_give_the_serial_result():
-    """The shifts of one search run on threads (one per shift) and are merged in shift order: the
-    eigenvalues and vectors equal those of the serial search bit for bit, on the coarse pair cell's
-    Jacobian (a real factorisation and two complex ones)."""
-    from ehdflow.coupled.stability import leading_eigenvalues
-
-    _, _, _, cs, x0 = _system()
-    cs.set_closure("gradient", 0.0)
-    _, J = cs.evaluate(x0, 1000.0)
-    shifts = (0.0, 3.0 + 6.0j, 3.0 + 18.0j)
-    serial = leading_eigenvalues(J, cs.mass(), shifts=shifts, k=4, threads=1)
-    threaded = leading_eigenvalues(J, cs.mass(), shifts=shifts, k=4, threads=3)
-    assert serial.eigenvalues.size >= 4
-    np.testing.assert_array_equal(threaded.eigenvalues, serial.eigenvalues)
-    np.testing.assert_array_equal(threaded.vectors, serial.vectors)
-
-
 def test_growing_modes_are_every_unstable_mode_once():
     """Two growing modes, a real one and a complex pair (listed once), behind stable ones: ``growing_modes``
     returns both, leading first, and nothing of the stable modes."""
