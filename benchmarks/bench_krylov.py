@@ -12,7 +12,7 @@ Runs in one process, side by side, on the shipped 1.2 mm pair grid (``--coarse``
 h_min 0.05 mm, h_max 0.4 mm): the blocked state at ``--voltage-kV`` (default 2 kV,
 where it has a growing oscillatory mode) plus 1 % of that mode, integrated by the
 pump curve's adaptive BDF2 for ``--periods`` periods, once with each GMRES (the
-baseline: the same reused factors, the same stopping rule, scipy's GMRES). Prints
+baseline: the same reused factors and the same acceptance test, scipy's GMRES). Prints
 the medians of wall time, LU solves (factorisations, GMRES iterations), the
 ratio, and how far the two end states differ.
 
@@ -37,7 +37,7 @@ from ehdflow.coupled.transient import AdaptiveBDF2, TimeHistory
 
 
 def scipy_krylov(self, A, b, rtol):
-    """The baseline: ``ReusedFactorisation._krylov`` on scipy's GMRES (as up to ehdflow 0.x of this round)."""
+    """The baseline: ``ReusedFactorisation._krylov`` on scipy's GMRES, as it was before ``fgmres``."""
     f = self.lu
     r, c = f.r, f.c
     bs = r * b

@@ -98,8 +98,7 @@ def test_newton_converges_quadratically():
     # quadratic: log r_k / log r_{k-1} approaches 2 (1.6 allows for the constant)
     orders = [np.log(r[k]) / np.log(r[k - 1]) for k in tail]
     assert max(orders) > 1.6, (orders, r)
-    # converged: at the tolerance, or (flagged) at the round-off floor within 100 tol (``newton.attained``)
-    assert r[-1] <= 1e-12 or (info.round_off_limited and r[-1] <= 1e-10), r
+    assert r[-1] <= 1e-12
 
 
 def test_energy_identity_closes_and_efficiency_is_below_one(point):
@@ -396,23 +395,6 @@ def test_growing_modes_list_a_complex_pair_once():
     assert len(st.growing_modes()) == 2
 
 
-def test_stagnation_is_a_best_residual_that_did_not_halve_in_the_window():
-    """A cycling Newton history (the blocked pump near 3.1 kV: 3.2e-4, 5.7e-4, 2.2e-3 repeated) stagnates
-    once the window has passed; a slowly converging one (a factor 0.96 an iteration, halving in 17)
-    does not, nor does a history shorter than the window, nor one whose best value is recent."""
-    from ehdflow.coupled.newton import STAGNATION_WINDOW, stagnated
-
-    w = STAGNATION_WINDOW
-    cycle = [1e-2, 3e-3] + [3.2e-4, 5.7e-4, 2.2e-3] * 10
-    assert not stagnated(cycle[:w])
-    assert stagnated(cycle)
-    slow = [1e-2 * 0.96 ** k for k in range(3 * w)]
-    assert not any(stagnated(slow[:k]) for k in range(1, len(slow) + 1))
-    late = [1e-3] * w + [4e-4]
-    assert not stagnated(late)
-    assert stagnated([1e-3] * (w + 1))
-
-
 def test_newton_stops_at_its_round_off_floor():
     """A tolerance below what the arithmetic can resolve: Newton stops where every residual component
     is at its round-off floor ε(|J||x|)_i (flagged), at the state a reachable tolerance gives; a state
@@ -420,8 +402,8 @@ def test_newton_stops_at_its_round_off_floor():
     start raise)."""
     _, _, _, cs, x0 = _system()
     cs.set_closure("gradient", 0.0)
-    x_ref, info_ref = newton_steady(cs, 1000.0, x0, tol=1e-11, solver="superlu", max_iter=80, newton_switch=1e-2)
-    assert not info_ref.round_off_limited and info_ref.residuals[-1] <= 1e-11
+    x_ref, info_ref = newton_steady(cs, 1000.0, x0, tol=1e-12, solver="superlu", max_iter=80, newton_switch=1e-2)
+    assert not info_ref.round_off_limited
     x, info = newton_steady(cs, 1000.0, x0, tol=1e-14, solver="superlu", max_iter=80, newton_switch=1e-2)
     assert info.round_off_limited and 1e-14 < info.residuals[-1] <= 1e-12
     scale = cs.unknown_scales(1000.0, x_ref)

@@ -58,3 +58,29 @@ def test_fgmres_stops_at_its_iteration_limit_and_reports_the_residual():
     lin.factorize(A0, np.ones(n), np.ones(n))
     y = lin.solve(A, b, np.ones(n), np.ones(n), rtol=1e-12)
     assert lin.factorisations == 2 and np.max(np.abs(A @ y - b)) <= 1e-10 * np.max(np.abs(b))
+
+
+def test_reused_factors_meet_the_scaled_max_norm_contract():
+    """Rows and columns scaled over twelve decades (as the coupled Jacobian's are): the answer on reused
+    factors meets max|D_r (A x − b)| ≤ rtol max|D_r b| without a new factorisation; a tighter rtol
+    that GMRES cannot reach in ``max_krylov`` iterations factorises A and meets it too."""
+    A0s, _, b = _system(drift=0.0)
+    n = b.size
+    rng = np.random.default_rng(3)
+    r_scale, c_scale = 10.0 ** rng.uniform(-6, 6, n), 10.0 ** rng.uniform(-6, 6, n)
+    # the physical matrices: A = D_r⁻¹ As D_c⁻¹, so that D_r A D_c is the well-conditioned As
+    A0 = (sp.diags(1 / r_scale) @ A0s @ sp.diags(1 / c_scale)).tocsc()
+    A = (A0 + sp.diags(1 / r_scale) @ (0.05 * sp.random(n, n, density=8 / n, random_state=9)) @ sp.diags(1 / c_scale)).tocsc()
+    lin = ReusedFactorisation("superlu", max_krylov=8)
+    lin.factorize(A0, r_scale, c_scale)
+
+    def scaled_residual(x):
+        return np.max(np.abs(r_scale * (A @ x - b))) / np.max(np.abs(r_scale * b))
+
+    x = lin.solve(A, b, r_scale, c_scale, rtol=1e-6)
+    assert lin.factorisations == 1 and 0 < lin.krylov_iterations <= 8
+    assert scaled_residual(x) <= 1e-6
+    lin_tight = ReusedFactorisation("superlu", max_krylov=1)
+    lin_tight.factorize(A0, r_scale, c_scale)
+    x = lin_tight.solve(A, b, r_scale, c_scale, rtol=1e-13)
+    assert lin_tight.factorisations == 2 and scaled_residual(x) <= 1e-12

@@ -143,7 +143,12 @@ class ReusedFactorisation:
             return np.zeros_like(b)
         A = sp.csr_matrix(A)
         y0 = f.lu.solve(bs)                       # the old factors' direct answer as the initial guess
-        y, its, res = fgmres(lambda y: r * (A @ (c * y)), f.lu.solve, bs, y0, rtol * bnorm, self.max_krylov)
+        if not np.all(np.isfinite(bs)):
+            return None                           # the direct solve on fresh factors reports it
+        # aim at half the accepted residual, as the scipy GMRES this replaces did: Newton and pseudo-time
+        # steps solved just at their forcing tolerance converged less well (a coarse blocked branch
+        # stalled at 2.83 kV that converges with the margin)
+        y, its, res = fgmres(lambda y: r * (A @ (c * y)), f.lu.solve, bs, y0, 0.5 * rtol * bnorm, self.max_krylov)
         self.krylov_iterations += its
         return c * y if res <= rtol * bnorm else None
 
@@ -177,6 +182,8 @@ def fgmres(matvec, psolve, b, x0, atol: float, max_iter: int):
         H[k + 1, k] = float(np.linalg.norm(w))
         e = np.zeros(k + 2)
         e[0] = beta
+        if not np.all(np.isfinite(H[:k + 2, k])):
+            return x, k + 1, float("inf")         # a non-finite direction: the caller factorises afresh
         y = np.linalg.lstsq(H[:k + 2, :k + 1], e, rcond=None)[0]
         x = x0 + np.column_stack(Z) @ y
         res = float(np.max(np.abs(b - matvec(x))))

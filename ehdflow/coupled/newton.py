@@ -67,20 +67,6 @@ def attained(R, J, x, scales, tol) -> bool:
 
 #: with ``fail_fast``, plain Newton gives up when two steps reduce the residual by less than this factor
 STALL_RATIO = 0.25
-#: a Newton solve from a continuation predictor (``start="newton"``) gives up when its best residual has
-#: not halved in this many iterations (it cycles; measured: the blocked 1.2 mm pump near 3.1 kV repeated
-#: 3.2e-4, 5.7e-4, 2.2e-3 for 200 iterations, 52 s), and the caller falls back to pseudo-time stepping
-STAGNATION_WINDOW = 20
-
-
-def stagnated(residuals, window: int = STAGNATION_WINDOW) -> bool:
-    """True when the smallest of the last ``window`` residuals is not below half the smallest before them."""
-    r = np.asarray(residuals, float)
-    if r.size <= window:
-        return False
-    return not np.min(r[-window:]) < 0.5 * np.min(r[:-window])
-
-
 #: largest forcing tolerance η of a Newton step's linear solve (η = min(FORCING_MAX, r))
 FORCING_MAX = 1e-1
 
@@ -96,8 +82,7 @@ def newton_steady(system, voltage, x0, tol=1e-9, max_iter=60, dtau0=1.0, newton_
     ``start="newton"`` (a continuation predictor close to the solution) begins with plain Newton and a
     backtracking line search, and falls back to pseudo-time stepping if that stalls (with
     ``fail_fast`` it gives up instead, also when two steps cut the residual by less than
-    ``STALL_RATIO``: the caller, a continuation, shortens its step; without it, it gives up when its
-    best residual has not halved in ``STAGNATION_WINDOW`` iterations). Each linear
+    ``STALL_RATIO``: the caller, a continuation, shortens its step). Each linear
     system is solved by ``linear`` (a ``ReusedFactorisation``, a new one if None; a continuation
     passes its branch's, so it reuses the last voltage's factors): GMRES
     preconditioned by an earlier step's LU factors, to the forcing tolerance η = min(0.1, r) of
@@ -118,7 +103,6 @@ def newton_steady(system, voltage, x0, tol=1e-9, max_iter=60, dtau0=1.0, newton_
     ne, n = system.ne, ch.n
     R, J = system.evaluate(x, voltage)
     r = scaled_norm(R, scales)
-    n_before = len(info.residuals)           # this call's history starts here (``info`` may carry others)
     info.residuals.append(r)
     dtau = dtau0 * tt
     if start == "newton":
@@ -173,7 +157,7 @@ def newton_steady(system, voltage, x0, tol=1e-9, max_iter=60, dtau0=1.0, newton_
                   f"fact {lin.factorisations} krylov {lin.krylov_iterations}",
                   {k: f"{v:.1e}" for k, v in block_norms(system, Rn, scales).items()})
         stalled = fail_fast and not pseudo and it >= 4 and rn > STALL_RATIO * info.residuals[-3]
-        if stalled or (start == "newton" and stagnated(info.residuals[n_before:])):
+        if stalled:
             break                                # converging too slowly: the caller takes a shorter step
         if not ok:
             if not pseudo:
