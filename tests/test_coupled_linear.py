@@ -70,7 +70,8 @@ def test_reused_factors_meet_the_scaled_max_norm_contract():
     r_scale, c_scale = 10.0 ** rng.uniform(-6, 6, n), 10.0 ** rng.uniform(-6, 6, n)
     # the physical matrices: A = D_r⁻¹ As D_c⁻¹, so that D_r A D_c is the well-conditioned As
     A0 = (sp.diags(1 / r_scale) @ A0s @ sp.diags(1 / c_scale)).tocsc()
-    A = (A0 + sp.diags(1 / r_scale) @ (0.05 * sp.random(n, n, density=8 / n, random_state=9)) @ sp.diags(1 / c_scale)).tocsc()
+    drift = 0.05 * sp.random(n, n, density=8 / n, random_state=9)
+    A = (A0 + sp.diags(1 / r_scale) @ drift @ sp.diags(1 / c_scale)).tocsc()
     lin = ReusedFactorisation("superlu", max_krylov=8)
     lin.factorize(A0, r_scale, c_scale)
 
