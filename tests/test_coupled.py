@@ -359,6 +359,18 @@ def test_stability_search_finds_a_hopf_mode_behind_slower_stable_modes():
     assert np.sum(np.isclose(st.eigenvalues, 1.15 + 12.6j)) == 1       # found from two shifts, kept once
 
 
+def test_a_real_mode_found_from_a_complex_shift_does_not_oscillate():
+    """A real growing eigenvalue returned by a complex-shift search carries an imaginary part of round-off
+    size (the coarse blocked pump at 2 kV: 2.367 − 1.1e-13i s⁻¹). Its frequency is 0, not 1.8e-14 Hz:
+    a time average would otherwise size its windows by a period of 10¹³ s (it did; the run never ended)."""
+    from ehdflow.coupled.stability import Stability, oscillation_Hz
+
+    st = Stability(np.array([2.367 - 1.119e-13j, -3.0 + 0.0j]), np.zeros(3))
+    assert st.frequency_Hz == 0.0 and oscillation_Hz(2.367 - 1.119e-13j) == 0.0
+    assert oscillation_Hz(1.148 + 12.61j) == pytest.approx(12.61 / (2 * np.pi), rel=1e-12)
+    assert oscillation_Hz(0.5 + 1e-6j) == pytest.approx(1e-6 / (2 * np.pi))      # slow, but a real oscillation
+
+
 def test_growing_modes_are_every_unstable_mode_once():
     """Two growing modes, a real one and a complex pair (listed once), behind stable ones: ``growing_modes``
     returns both, leading first, and nothing of the stable modes."""

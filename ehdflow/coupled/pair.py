@@ -35,7 +35,7 @@ import numpy as np
 from ehdflow.coupled.energy import averaged_power_balance, power_balance
 from ehdflow.coupled.linear import ReusedFactorisation
 from ehdflow.coupled.newton import CoupledInfo, newton_steady, scaled_norm, voltage_tangent
-from ehdflow.coupled.stability import leading_eigenvalues
+from ehdflow.coupled.stability import leading_eigenvalues, oscillation_Hz
 from ehdflow.coupled.system import CoupledSystem
 from ehdflow.coupled.transient import time_average
 from ehdflow.domain.problem import per_pair
@@ -436,7 +436,7 @@ class CoupledPair:
                                      solver="superlu", row_scale=1.0 / sysm.scales(voltage),
                                      col_scale=sysm.unknown_scales(voltage, x))
             growth, freq, modes = st.growth_rate, st.frequency_Hz, st.growing_modes()
-            fastest = max((abs(s.imag) / (2 * np.pi) for s in st.eigenvalues if s.real > 0), default=0.0)
+            fastest = max((oscillation_Hz(s) for s in st.eigenvalues if s.real > 0), default=0.0)
             if self.log:
                 self.log(f"    {branch} {voltage / 1e3:.4g} kV: leading eigenvalues "
                          f"{np.round(st.eigenvalues[:3], 3)} 1/s")

@@ -23,6 +23,16 @@ import scipy.sparse.linalg as spla
 
 from ehdflow.coupled.linear import factorize
 
+#: |Im σ| at or below this fraction of |σ| is round-off of a real mode found in complex arithmetic
+REAL_MODE_TOL = 1e-8
+
+
+def oscillation_Hz(sigma) -> float:
+    """Frequency |Im σ|/2π [Hz] of the eigenvalue ``sigma`` [1/s]; 0 for a real mode (|Im σ| ≤ REAL_MODE_TOL |σ|:
+    a real eigenvalue found from a complex shift carries an imaginary part of round-off size, e.g. 1e-13)."""
+    sigma = complex(sigma)
+    return abs(sigma.imag) / (2 * np.pi) if abs(sigma.imag) > REAL_MODE_TOL * abs(sigma) else 0.0
+
 
 @dataclass(frozen=True, eq=False)
 class Stability:
@@ -50,7 +60,7 @@ class Stability:
 
     @property
     def frequency_Hz(self) -> float:
-        return float(abs(self.eigenvalues[0].imag) / (2 * np.pi)) if self.eigenvalues.size else 0.0
+        return oscillation_Hz(self.eigenvalues[0]) if self.eigenvalues.size else 0.0
 
     @property
     def stable(self) -> bool:
