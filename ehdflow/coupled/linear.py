@@ -18,7 +18,7 @@ equilibrated matrix, preconditioned by the LU factors of an earlier one, and
 a fresh factorisation only when GMRES needs more than ``max_krylov``
 iterations. The GMRES is ``fgmres`` below (one LU solve per iteration and
 none besides; scipy's ``gmres`` also solves with b and with r0 in every call,
-which doubled the solves at the one to three iterations a reused
+which nearly doubled the solves at the one to three iterations a reused
 factorisation needs: ``benchmarks/bench_krylov.py``).
 """
 
@@ -162,20 +162,19 @@ def fgmres(matvec, psolve, b, x0, atol: float, max_iter: int):
     directions z_k = P⁻¹v_k are kept, so x = x0 + Z y needs no final solve, and the start
     r0 = b − A x0 needs none either. (``scipy.sparse.linalg.gmres`` also applies the
     preconditioner to b and to r0 in every call: three solves where this takes one, at the one
-    to three iterations a reused factorisation needs; ``benchmarks/bench_coupled.py``.) Modified
+    to three iterations a reused factorisation needs; ``benchmarks/bench_krylov.py``.) Modified
     Gram–Schmidt; the small least-squares problem is solved every iteration."""
-    x = np.asarray(x0, float)
+    x = x0 = np.asarray(x0, float)
     r0 = b - matvec(x)
     res = float(np.max(np.abs(r0)))
     beta = float(np.linalg.norm(r0))
     if not np.isfinite(beta) or res <= atol or max_iter <= 0:
         return x, 0, res if np.isfinite(beta) else float("inf")
-    V, Z = [r0 / beta], []
+    V, Z = [r0 / beta], np.empty((x.size, max_iter))
     H = np.zeros((max_iter + 1, max_iter))
     for k in range(max_iter):
-        z = psolve(V[k])
-        Z.append(z)
-        w = matvec(z)
+        Z[:, k] = psolve(V[k])
+        w = matvec(Z[:, k])
         for j in range(k + 1):
             H[j, k] = float(np.dot(w, V[j]))
             w = w - H[j, k] * V[j]
@@ -185,7 +184,7 @@ def fgmres(matvec, psolve, b, x0, atol: float, max_iter: int):
         if not np.all(np.isfinite(H[:k + 2, k])):
             return x, k + 1, float("inf")         # a non-finite direction: the caller factorises afresh
         y = np.linalg.lstsq(H[:k + 2, :k + 1], e, rcond=None)[0]
-        x = x0 + np.column_stack(Z) @ y
+        x = x0 + Z[:, :k + 1] @ y
         res = float(np.max(np.abs(b - matvec(x))))
         if not np.isfinite(res):
             return x, k + 1, float("inf")
