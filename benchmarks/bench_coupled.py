@@ -26,9 +26,9 @@ import time
 import numpy as np
 from _pair_case import pair_case  # the benchmarks folder is on sys.path
 
-from ehdflow.coupled.linear import ReusedFactorisation, factorize, pardiso_available
+from ehdflow.numerics.solvers.sparse import ReusedFactorisation, factorize, pardiso_available
 from ehdflow.coupled.pair import CoupledPair
-from ehdflow.coupled.stability import leading_eigenvalues
+from ehdflow.numerics.solvers.eigen import leading_eigenvalues
 from ehdflow.coupled.transient import bdf2
 from ehdflow.errors import ConvergenceError
 from ehdflow.pump.pair import pair_pump_point

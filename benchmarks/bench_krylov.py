@@ -2,10 +2,10 @@
 
 Every Newton and BDF2 linear system of the coupled solver is solved by GMRES
 preconditioned with the LU factors of an earlier Jacobian
-(``coupled.linear.ReusedFactorisation``), and a solve with those factors is
+(``numerics.solvers.sparse.ReusedFactorisation``), and a solve with those factors is
 the unit of cost. ``scipy.sparse.linalg.gmres`` applies the preconditioner to
 b and to the initial residual in every call besides once per iteration;
-``coupled.linear.fgmres`` (right-preconditioned, the preconditioned directions
+``numerics.solvers.sparse.fgmres`` (right-preconditioned, the preconditioned directions
 kept) applies it once per iteration only.
 
 Runs in one process, side by side, on the shipped 1.2 mm pair grid (``--coarse``:
@@ -30,9 +30,9 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from _pair_case import pair_case  # the benchmarks folder is on sys.path
 
-from ehdflow.coupled import linear
+from ehdflow.numerics.solvers import sparse as linear
 from ehdflow.coupled.pair import STABILITY_SHIFTS, STEPS_PER_PERIOD, CoupledPair
-from ehdflow.coupled.stability import leading_eigenvalues
+from ehdflow.numerics.solvers.eigen import leading_eigenvalues
 from ehdflow.coupled.transient import AdaptiveBDF2, TimeHistory
 
 

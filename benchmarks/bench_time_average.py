@@ -27,7 +27,7 @@ import numpy as np
 from _pair_case import pair_case  # the benchmarks folder is on sys.path
 
 from ehdflow.coupled.pair import STABILITY_SHIFTS, STEPS_PER_PERIOD, CoupledPair
-from ehdflow.coupled.stability import leading_eigenvalues
+from ehdflow.numerics.solvers.eigen import leading_eigenvalues
 from ehdflow.coupled.transient import time_average
 
 

@@ -205,7 +205,7 @@ def test_leading_eigenvalue_is_the_decay_rate_of_a_perturbation(point):
     """Start BDF2 from the steady blocked state plus its leading eigenvector: the perturbation decays at the
     eigenvalue's rate (real leading eigenvalue, stable state)."""
     case, problem, pair, states = point
-    from ehdflow.coupled.stability import leading_eigenvalues
+    from ehdflow.numerics.solvers.eigen import leading_eigenvalues
 
     st = states["blocked"]
     cs = pair.system
@@ -339,7 +339,7 @@ def test_stability_search_finds_a_hopf_mode_behind_slower_stable_modes():
     leading eigenvalue is the growing one, to 1e-8, with its frequency 12.6/(2π) Hz."""
     import scipy.sparse as sp
 
-    from ehdflow.coupled.stability import leading_eigenvalues
+    from ehdflow.numerics.solvers.eigen import leading_eigenvalues
 
     blocks, mass = [], []
     for lam in np.linspace(-1.0, -6.0, 20):
@@ -363,7 +363,7 @@ def test_a_real_mode_found_from_a_complex_shift_does_not_oscillate():
     """A real growing eigenvalue returned by a complex-shift search carries an imaginary part of round-off
     size (the coarse blocked pump at 2 kV: 2.367 − 1.1e-13i s⁻¹). Its frequency is 0, not 1.8e-14 Hz:
     a time average would otherwise size its windows by a period of 10¹³ s (it did; the run never ended)."""
-    from ehdflow.coupled.stability import Stability, oscillation_Hz
+    from ehdflow.numerics.solvers.eigen import Stability, oscillation_Hz
 
     st = Stability(np.array([2.367 - 1.119e-13j, -3.0 + 0.0j]), np.zeros(3))
     assert st.frequency_Hz == 0.0 and oscillation_Hz(2.367 - 1.119e-13j) == 0.0
@@ -376,7 +376,7 @@ def test_growing_modes_are_every_unstable_mode_once():
     returns both, leading first, and nothing of the stable modes."""
     import scipy.sparse as sp
 
-    from ehdflow.coupled.stability import leading_eigenvalues
+    from ehdflow.numerics.solvers.eigen import leading_eigenvalues
 
     blocks = [sp.csr_matrix([[-lam]]) for lam in (0.4, *np.linspace(-1.0, -6.0, 12))]
     blocks += [sp.csr_matrix([[-a, -w], [w, -a]]) for a, w in [(0.9, 5.0), (-1.5, 3.0), (-2.0, 8.0)]]
@@ -396,7 +396,7 @@ def test_growing_modes_list_a_complex_pair_once():
     lists the pair once (with the real growing mode beside it: two modes, not three)."""
     import scipy.sparse as sp
 
-    from ehdflow.coupled.stability import leading_eigenvalues
+    from ehdflow.numerics.solvers.eigen import leading_eigenvalues
 
     blocks = [sp.csr_matrix([[-lam]]) for lam in (0.2, -3.0, -4.0, -5.0, -6.0, -7.0, -8.0, -9.0, -10.0)]
     blocks += [sp.csr_matrix([[-0.3, -0.5], [0.5, -0.3]])]

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 
-from ehdflow.coupled.linear import ReusedFactorisation
+from ehdflow.numerics.solvers.sparse import ReusedFactorisation
 from ehdflow.errors import ConvergenceError
 
 

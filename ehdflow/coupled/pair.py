@@ -33,9 +33,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ehdflow.coupled.energy import averaged_power_balance, power_balance
-from ehdflow.coupled.linear import ReusedFactorisation
+from ehdflow.numerics.solvers.sparse import ReusedFactorisation
 from ehdflow.coupled.newton import CoupledInfo, newton_steady, scaled_norm, voltage_tangent
-from ehdflow.coupled.stability import leading_eigenvalues, oscillation_Hz
+from ehdflow.numerics.solvers.eigen import leading_eigenvalues, oscillation_Hz
 from ehdflow.coupled.system import CoupledSystem
 from ehdflow.coupled.transient import time_average
 from ehdflow.domain.problem import per_pair

@@ -27,7 +27,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy import stats
 
-from ehdflow.coupled.linear import ReusedFactorisation
+from ehdflow.numerics.solvers.sparse import ReusedFactorisation
 from ehdflow.coupled.newton import scaled_norm
 from ehdflow.errors import ConvergenceError
 

@@ -154,7 +154,7 @@ def _write(out, rows, hist_rows, config, case):
 def _stability(pair, branch, voltage, x):
     """(growth rate [1/s], frequency [Hz]) of the leading mode of the steady state ``x`` (the curve's search)."""
     from ehdflow.coupled.pair import STABILITY_SHIFTS
-    from ehdflow.coupled.stability import leading_eigenvalues
+    from ehdflow.numerics.solvers.eigen import leading_eigenvalues
 
     sysm = pair._configure(voltage)
     sysm.set_closure(*pair._target(branch, voltage))

@@ -1,6 +1,8 @@
-"""Sparse direct solvers for the monolithic Jacobian.
+"""Sparse direct solvers: the one home of LU factorisation in ehdflow.
 
-``factorize(A, solver)`` returns an object with ``solve(b)``:
+``lu(A)`` is the plain SuperLU factorisation (COLAMD column ordering) of a
+matrix; ``factorize(A, solver, row_scale, col_scale)`` returns an object with
+``solve(b)`` from the registry ``SOLVERS``:
 
 - ``"superlu"``: scipy's SuperLU (always available);
 - ``"pardiso"``: Intel MKL PARDISO through the optional ``pypardiso`` package
@@ -11,6 +13,8 @@
 
 The ordering matters for SuperLU: the saddle-point flow block has zeros on
 its diagonal, so COLAMD column ordering with partial pivoting is used.
+With ``row_scale``/``col_scale`` the matrix is equilibrated first
+(``EquilibratedLU``: factors of D_r A D_c).
 
 ``ReusedFactorisation`` solves a sequence of nearby systems (the Newton steps
 of one continuation step, the time steps of a BDF2 run): GMRES on the
@@ -31,6 +35,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+#: the names ``factorize`` accepts: "auto" and the registered direct solvers (``register``)
 SOLVERS = ("auto", "superlu", "pardiso")
 
 
@@ -66,17 +71,37 @@ def resolve(solver: str) -> str:
     return solver
 
 
-class _Equilibrated:
+class EquilibratedLU:
     """Factors of D_r A D_c; ``solve`` returns A⁻¹ b = D_c (D_r A D_c)⁻¹ D_r b."""
 
     def __init__(self, A, row_scale, col_scale, name):
         self.r, self.c = np.asarray(row_scale, float), np.asarray(col_scale, float)
         As = (sp.diags(self.r) @ A @ sp.diags(self.c)).tocsc()
-        self.lu = _Pardiso(As) if name == "pardiso" else spla.splu(As, permc_spec="COLAMD")
+        self.lu = _DIRECT[name](As)
 
     def solve(self, b):
         b = np.asarray(b)
         return self.c * self.lu.solve(self.r * b.astype(np.result_type(b.dtype, float), copy=False))
+
+
+def lu(A):
+    """SuperLU factors of the sparse matrix ``A`` (COLAMD column ordering, partial pivoting) with ``.solve(b)``."""
+    return spla.splu(A.tocsc(), permc_spec="COLAMD")
+
+
+#: name -> factorisation (a callable of a sparse matrix returning an object with ``.solve(b)``)
+_DIRECT = {"superlu": lu, "pardiso": _Pardiso}
+
+
+def register(name: str, factor) -> None:
+    """Add a direct solver: ``factor(A)`` returns an object whose ``solve(b)`` gives A⁻¹b. It is then a
+    valid ``solver`` of ``factorize``, ``ReusedFactorisation`` and the eigenvalue searches."""
+    global SOLVERS
+    if not name or name == "auto":
+        raise ValueError(f"a direct solver needs a name other than 'auto', not {name!r}")
+    _DIRECT[name] = factor
+    if name not in SOLVERS:
+        SOLVERS = (*SOLVERS, name)
 
 
 def factorize(A, solver: str = "auto", row_scale=None, col_scale=None):
@@ -89,11 +114,9 @@ def factorize(A, solver: str = "auto", row_scale=None, col_scale=None):
     name = resolve(solver)
     if row_scale is not None or col_scale is not None:
         n = A.shape[0]
-        return _Equilibrated(A, np.ones(n) if row_scale is None else row_scale,
+        return EquilibratedLU(A, np.ones(n) if row_scale is None else row_scale,
                              np.ones(n) if col_scale is None else col_scale, name)
-    if name == "pardiso":
-        return _Pardiso(A)
-    return spla.splu(A.tocsc(), permc_spec="COLAMD")
+    return _DIRECT[name](A)
 
 
 class ReusedFactorisation:
@@ -118,7 +141,7 @@ class ReusedFactorisation:
 
     def factorize(self, A, row_scale, col_scale):
         t0 = time.perf_counter()
-        self.lu = _Equilibrated(A, row_scale, col_scale, self.solver)
+        self.lu = EquilibratedLU(A, row_scale, col_scale, self.solver)
         self.factor_time += time.perf_counter() - t0
         self.factorisations += 1
         return self.lu

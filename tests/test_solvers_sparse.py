@@ -1,4 +1,4 @@
-"""The coupled solver's linear algebra: flexible GMRES on reused LU factors (``coupled/linear.py``)."""
+"""The coupled solver's linear algebra: flexible GMRES on reused LU factors (``numerics/solvers/sparse.py``)."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from ehdflow.coupled.linear import ReusedFactorisation, fgmres
+from ehdflow.numerics.solvers.sparse import ReusedFactorisation, fgmres
 
 
 def _system(n=400, seed=0, drift=0.05):

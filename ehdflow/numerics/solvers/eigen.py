@@ -1,4 +1,10 @@
-"""Linear stability of a steady coupled state: leading eigenvalues of σ M y = −J y.
+"""Shift-invert eigenvalues: the one home of eigenvalue searches in ehdflow.
+
+``shift_invert(factor, rhs, n, k, v0)`` runs ARPACK (``scipy.sparse.linalg.eigs``)
+on y ↦ A⁻¹ B y, given the factors of A (any ``sparse.factorize`` result) and
+B as a sparse matrix or a diagonal vector, and returns the eigenvalues of
+largest modulus. ``leading_eigenvalues`` uses it for the linear stability of a
+steady state: the leading eigenvalues of σ M y = −J y.
 
 A perturbation y e^{σt} of a steady state of M ẋ = −R(x) grows when Re σ > 0.
 Shift-invert Arnoldi (ARPACK through ``scipy.sparse.linalg.eigs``) on the
@@ -21,7 +27,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from ehdflow.coupled.linear import factorize
+from ehdflow.numerics.solvers.sparse import factorize
 
 #: |Im σ| at or below this fraction of |σ| is round-off of a real mode found in complex arithmetic
 REAL_MODE_TOL = 1e-8
@@ -67,6 +73,17 @@ class Stability:
         return self.growth_rate < 0.0
 
 
+def shift_invert(factor, rhs, n: int, k: int, v0=None, tol: float = 0.0, maxiter: int | None = None,
+                 dtype=float):
+    """The ``k`` eigenvalues μ of largest modulus of y ↦ A⁻¹ B y, and their eigenvectors: (μ, Y).
+
+    ``factor`` is a factorisation of A with ``.solve(b)``; ``rhs`` is B, a sparse matrix or the vector of
+    its diagonal. For a shift s, A = −J − s M and B = M give μ = 1/(σ − s) for σ M y = −J y."""
+    apply_b = (lambda v: rhs * v) if isinstance(rhs, np.ndarray) and rhs.ndim == 1 else (lambda v: rhs @ v)
+    op = spla.LinearOperator((n, n), matvec=lambda v: factor.solve(apply_b(v)), dtype=dtype)
+    return spla.eigs(op, k=k, which="LM", v0=v0, tol=tol, maxiter=maxiter)
+
+
 def leading_eigenvalues(J, mass, shifts=(0.0,), k: int = 6, tol: float = 1e-8, solver: str = "superlu",
                         seed: int = 0, row_scale=None, col_scale=None) -> Stability:
     """Eigenvalues σ of σ M y = −J y nearest each shift [1/s] (real or complex), merged; ``mass`` is M's diagonal.
@@ -82,10 +99,8 @@ def leading_eigenvalues(J, mass, shifts=(0.0,), k: int = 6, tol: float = 1e-8, s
         cplx = bool(np.iscomplexobj(s) and np.imag(s) != 0.0)
         A = (-J - s * M) if cplx else (-J - float(np.real(s)) * M)
         lu = factorize(A.astype(complex if cplx else float).tocsc(), solver, row_scale, col_scale)
-        op = spla.LinearOperator((n, n), matvec=lambda v, lu=lu: lu.solve(mass * v),
-                                 dtype=complex if cplx else float)
-        mu, y = spla.eigs(op, k=min(k, n - 2), which="LM", tol=tol, v0=v0.astype(complex) if cplx else v0,
-                          maxiter=20 * n)
+        mu, y = shift_invert(lu, mass, n, min(k, n - 2), v0=v0.astype(complex) if cplx else v0, tol=tol,
+                             maxiter=20 * n, dtype=complex if cplx else float)
         ok = np.abs(mu) > 1e-14 * np.max(np.abs(mu))
         sig, Y = s + 1.0 / mu[ok], y[:, ok]
         good = []
