@@ -26,11 +26,11 @@ import time
 import numpy as np
 from _pair_case import pair_case  # the benchmarks folder is on sys.path
 
-from ehdflow.numerics.solvers.sparse import ReusedFactorisation, factorize, pardiso_available
 from ehdflow.coupled.pair import CoupledPair
-from ehdflow.numerics.solvers.eigen import leading_eigenvalues
-from ehdflow.coupled.transient import bdf2
 from ehdflow.errors import ConvergenceError
+from ehdflow.numerics.solvers.bdf import bdf2
+from ehdflow.numerics.solvers.eigen import leading_eigenvalues
+from ehdflow.numerics.solvers.sparse import ReusedFactorisation, factorize, pardiso_available
 from ehdflow.pump.pair import pair_pump_point
 
 

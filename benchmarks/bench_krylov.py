@@ -30,10 +30,10 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from _pair_case import pair_case  # the benchmarks folder is on sys.path
 
-from ehdflow.numerics.solvers import sparse as linear
 from ehdflow.coupled.pair import STABILITY_SHIFTS, STEPS_PER_PERIOD, CoupledPair
+from ehdflow.numerics.solvers import sparse as linear
+from ehdflow.numerics.solvers.bdf import AdaptiveBDF2, TimeHistory
 from ehdflow.numerics.solvers.eigen import leading_eigenvalues
-from ehdflow.coupled.transient import AdaptiveBDF2, TimeHistory
 
 
 def scipy_krylov(self, A, b, rtol):
@@ -103,7 +103,7 @@ def main(argv=None):
     pair = CoupledPair(problem, case, model, solver="superlu")
     x, _ = pair.steady("blocked", V)
     sysm = pair.system
-    sysm.set_closure(*pair._target("blocked", V))
+    sysm.set_closure(*pair.closure("blocked", V))
     tt = sysm.charge.transit_time(V)
     _, J = sysm.evaluate(x, V)
     st = leading_eigenvalues(J, sysm.mass(), shifts=tuple(s / tt for s in STABILITY_SHIFTS),

@@ -27,8 +27,8 @@ import numpy as np
 from _pair_case import pair_case  # the benchmarks folder is on sys.path
 
 from ehdflow.coupled.pair import STABILITY_SHIFTS, STEPS_PER_PERIOD, CoupledPair
+from ehdflow.numerics.solvers.bdf import time_average
 from ehdflow.numerics.solvers.eigen import leading_eigenvalues
-from ehdflow.coupled.transient import time_average
 
 
 def main(argv=None):
@@ -44,7 +44,7 @@ def main(argv=None):
     x, _ = pair.steady("blocked", V)
     t_steady = time.perf_counter() - t0
     sysm = pair.system
-    sysm.set_closure(*pair._target("blocked", V))
+    sysm.set_closure(*pair.closure("blocked", V))
     tt = sysm.charge.transit_time(V)
     _, J = sysm.evaluate(x, V)
     st = leading_eigenvalues(J, sysm.mass(), shifts=tuple(s / tt for s in STABILITY_SHIFTS), solver="superlu",

@@ -91,7 +91,7 @@ def _blob_decay(n_steps, t_end_tau=2.0, delta=1e-4):
     x0 = np.zeros(3 * n)
     x0[n:2 * n] = peq + blob
     x0[2 * n:] = peq
-    sysm = m._system(p, case, 0.0)
+    sysm = m.system(p, case, 0.0)
     # start from the potential of the blob's charge (both plates grounded)
     R, J = sysm.evaluate(x0, 0.0, jacobian=True)
     import scipy.sparse.linalg as spla

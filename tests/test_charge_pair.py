@@ -99,7 +99,7 @@ def test_jacobian_against_finite_differences(model, charge):
     p = plate_problem(10, 1e-3, nx=3)
     m = get_model(model)
     V = 100.0
-    sysm = m._system(p, case, V)
+    sysm = m.system(p, case, V)
     rng = np.random.default_rng(0)
     x = m.cold(sysm, V).copy()
     n = sysm.n

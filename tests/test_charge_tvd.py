@@ -217,7 +217,7 @@ def test_coupled_jacobian_with_tvd_transport():
     problem = build_problem(case)
     model = get_model(case.electric.model)
     electric = model.solve(problem, case, V)
-    ch = model._system(problem, case, V)
+    ch = model.system(problem, case, V)
     assert ch.scheme == "tvd"
     cs = CoupledSystem(ch, ~problem.tags.fluid, case.liquid.density_kg_m3, case.liquid.viscosity_Pa_s)
     x = cs.pack(electric.state["x"])
@@ -401,9 +401,9 @@ def test_scheme_as_switches_the_fluxes_and_restores_the_scheme():
 
     problem = build_problem(case_sg)
     x = get_model(case_sg.electric.model).solve(problem, case_sg, V).state["x"]
-    sg = get_model(case_sg.electric.model)._system(problem, case_sg, V)
+    sg = get_model(case_sg.electric.model).system(problem, case_sg, V)
     R_sg = sg.evaluate(x, V, jacobian=False)[0].copy()
-    tvd = get_model(case_tvd.electric.model)._system(build_problem(case_tvd), case_tvd, V)
+    tvd = get_model(case_tvd.electric.model).system(build_problem(case_tvd), case_tvd, V)
     R_tvd = tvd.evaluate(x, V, jacobian=False)[0]
     assert np.max(np.abs(R_tvd - R_sg)) > 1e-6 * np.max(np.abs(R_sg))      # the schemes differ here
     with tvd.scheme_as("exponential_fitting"):
@@ -420,9 +420,9 @@ def test_scheme_as_switches_the_fluxes_and_restores_the_scheme():
 def test_tvd_cold_start_converges_on_the_shipped_pump_grid():
     """The coupled TVD Newton from a cold start did not converge on the shipped 1.2 mm grid (0.25 kV);
     from the exponentially fitted state it does (about 40 s), to the solver tolerance."""
-    from ehdflow.coupled.newton import scaled_norm
     from ehdflow.coupled.pair import CoupledPair
     from ehdflow.domain.problem import build_problem
+    from ehdflow.numerics.solvers.newton import scaled_norm
 
     case = load_case("cases/paper_pump_curve.toml", ["charge.transport_scheme='tvd'"])
     problem = build_problem(case)

@@ -12,14 +12,14 @@ import pytest
 from scipy.constants import epsilon_0
 
 from ehdflow.config.case import case_from_dict, load_case
-from ehdflow.coupled.newton import attained, newton_steady
 from ehdflow.coupled.pair import CoupledPair
 from ehdflow.coupled.system import CoupledSystem
-from ehdflow.coupled.transient import batch_interval, bdf2
 from ehdflow.domain.problem import build_problem
 from ehdflow.electric.charge.plates import plate_problem
 from ehdflow.electric.registry import get_model
 from ehdflow.errors import ConvergenceError
+from ehdflow.numerics.solvers.bdf import batch_interval, bdf2
+from ehdflow.numerics.solvers.newton import attained, newton_steady
 from ehdflow.pump.pair import pair_pump_point
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -32,7 +32,7 @@ def _system(overrides=(), voltage=1000.0):
     problem = build_problem(case)
     model = get_model(case.electric.model)
     electric = model.solve(problem, case, voltage)
-    ch = model._system(problem, case, voltage)
+    ch = model.system(problem, case, voltage)
     rho = case.liquid.density_kg_m3 if case.flow.inertia else 0.0
     cs = CoupledSystem(ch, ~problem.tags.fluid, rho, case.liquid.viscosity_Pa_s)
     return case, problem, model, cs, cs.pack(electric.state["x"])
@@ -158,7 +158,7 @@ def test_blocked_plates_hold_the_space_charge_limited_pressure():
     problem = plate_problem(800, d, nx=4)
     model = get_model("unipolar_injection")
     r = model.solve(problem, case, V)
-    ch = model._system(problem, case, V)
+    ch = model.system(problem, case, V)
     cs = CoupledSystem(ch, None, case.liquid.density_kg_m3, case.liquid.viscosity_Pa_s)
     cs.set_closure("flow", 0.0)
     # C = 1e4: the injected density is 1e4 charge scales, so the scaled charge residual has a round-off
@@ -321,9 +321,9 @@ def test_residual_depends_on_the_voltage_it_is_evaluated_at_not_the_configured_o
     1.5 kV. (Before, q₀ was frozen at the configured voltage, so the continuation tangent
     J dx/dV = −∂R/∂V lacked dq₀/dV and the predictor's error grew linearly in ΔV.)"""
     case, problem, model, cs, x = _system()
-    ch = model._system(problem, case, 1000.0)
+    ch = model.system(problem, case, 1000.0)
     R_configured_low = ch.evaluate(x[cs.sl_e], 1500.0, jacobian=False)[0]
-    ch = model._system(problem, case, 1500.0)
+    ch = model.system(problem, case, 1500.0)
     R_configured_here = ch.evaluate(x[cs.sl_e], 1500.0, jacobian=False)[0]
     assert np.array_equal(R_configured_low, R_configured_here)
     # and the injected density is C ε V/d² at the evaluated voltage

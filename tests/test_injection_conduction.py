@@ -211,7 +211,7 @@ def test_jacobian_against_finite_differences(charge):
     p = plate_problem(10, D_GAP, nx=3)
     m = get_model("injection_conduction")
     V = 100.0
-    sysm = m._system(p, case, V)
+    sysm = m.system(p, case, V)
     x = _random_state(m, sysm, V, np.random.default_rng(1))
     n = sysm.n
     qs = sysm.charge_scale(V)

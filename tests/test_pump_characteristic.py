@@ -178,7 +178,7 @@ def test_time_averaged_samples_carry_their_interval_in_output_units():
     """A time-averaged state's RMS and 95 % half-width reach the curve record in the unit of its averaged
     quantity: the free state's Q per pair [mL/min] (m²/s × depth), the others' Δp per pair [Pa]."""
     from ehdflow.config.units import ML_PER_MIN
-    from ehdflow.coupled.transient import TimeAverage
+    from ehdflow.numerics.solvers.bdf import TimeAverage
     from ehdflow.pump.curve import _average_columns
     from ehdflow.pump.pair import _sample
 

@@ -6,13 +6,12 @@ integrator's formula, its error estimate, its step control and the time-weighted
 checked against exact solutions.
 """
 
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from ehdflow.coupled.transient import AdaptiveBDF2, TimeHistory, time_average
+from ehdflow.numerics.solvers.bdf import AdaptiveBDF2, TimeHistory, time_average
 
 
 class Linear:
@@ -22,8 +21,7 @@ class Linear:
         self.A = sp.csc_matrix(np.asarray(A, float))
         self.m = np.asarray(mass, float)
         self.c = np.zeros(self.m.size) if c is None else np.asarray(c, float)
-        self.charge = SimpleNamespace(n=0)
-        self.ne = 0
+        self.nonnegative = slice(0, 0)            # no unknown clipped (the solver protocol, numerics/solvers/system.py)
 
     def evaluate(self, x, voltage, jacobian=True):
         return self.A @ x + self.c, (self.A if jacobian else None)

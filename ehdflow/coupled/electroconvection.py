@@ -378,8 +378,8 @@ def finite_amplitude_threshold(ny: int, C: float, k: float = 5.14, nx: int = 16,
     ``v_min`` KV/d) or fails, and the lowest convective T is bracketed by bisection to ``rtol``.
     Returns {"T_c", "T_f", "branch": [(T, peak velocity / (KV/d), I / I_hydrostatic)], "time_s"}.
     """
-    from ehdflow.coupled.newton import newton_steady
     from ehdflow.errors import ConvergenceError
+    from ehdflow.numerics.solvers.newton import newton_steady
 
     t0 = time.perf_counter()
     r = plate_threshold(ny, k, C, nx=nx, T_guess=160.0)

@@ -33,13 +33,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ehdflow.coupled.energy import averaged_power_balance, power_balance
-from ehdflow.numerics.solvers.sparse import ReusedFactorisation
-from ehdflow.coupled.newton import CoupledInfo, newton_steady, scaled_norm, voltage_tangent
-from ehdflow.numerics.solvers.eigen import leading_eigenvalues, oscillation_Hz
 from ehdflow.coupled.system import CoupledSystem
-from ehdflow.coupled.transient import time_average
 from ehdflow.domain.problem import per_pair
 from ehdflow.errors import ConvergenceError
+from ehdflow.numerics.solvers.bdf import time_average
+from ehdflow.numerics.solvers.continuation import geometric_ramp, parameter_tangent, secant
+from ehdflow.numerics.solvers.eigen import leading_eigenvalues, oscillation_Hz
+from ehdflow.numerics.solvers.newton import NewtonInfo, newton_steady, scaled_norm
+from ehdflow.numerics.solvers.sparse import ReusedFactorisation
 
 RAMP_START_V = 250.0   # a cold start below this voltage is direct; above, a ramp from it
 RAMP_FACTOR = 1.6
@@ -61,6 +62,9 @@ Q_PSEUDO_ITERATIONS = 30   # pseudo-time steps from the Q neighbour before a bra
 # which lowers the limit cycle's amplitude, not its mean (blocked 1.2 mm pump at 2 kV: the RMS is 12 % low
 # at period/16, 2 % at period/32; the mean agrees to 1e-5 at all three; docs/coupled.md)
 STEPS_PER_PERIOD = 24
+#: what to try when a coupled Newton solve fails (the case keys that change it)
+NEWTON_HINT = ("a smaller [pump] voltage_step_kV (shorter continuation steps), a larger [solver] max_nonlinear, "
+               "or a finer grid ([grid] h_min_mm, h_max_mm) if the cell Péclet number is large")
 
 
 def flow_fractions(points: int) -> dict:
@@ -84,7 +88,7 @@ class CoupledState:
     branch: str
     voltage: float
     x: np.ndarray
-    info: CoupledInfo
+    info: NewtonInfo
     flow_rate: float
     pressure_rise: float
     flow_state: str
@@ -144,8 +148,10 @@ class CoupledPair:
         return self.memory.setdefault(branch, [])
 
     # ---- set-up -----------------------------------------------------------
-    def _configure(self, voltage):
-        ch = self.model._system(self.problem, self.case, voltage)
+    def system_at(self, voltage) -> CoupledSystem:
+        """The monolithic system of the pair cell at ``voltage`` [V] (built on first use, then the charge
+        model's system configured for the voltage; a new charge system gives a new coupled system)."""
+        ch = self.model.system(self.problem, self.case, voltage)
         if self.system is None or self.system.charge is not ch:
             liq = self.case.liquid
             rho = liq.density_kg_m3 if self.case.flow.inertia else 0.0
@@ -156,7 +162,7 @@ class CoupledPair:
         return self.system
 
     def _cold(self, voltage):
-        sysm = self._configure(voltage)
+        sysm = self.system_at(voltage)
         electric = self.model.solve(self.problem, self.case, voltage)
         return sysm.pack(electric.state["x"])
 
@@ -181,7 +187,7 @@ class CoupledPair:
             x[:ch.n] *= voltage / V1 if V1 else 1.0
             return x
         (V0, x0), (V1, x1) = mem[-2], mem[-1]
-        x = x1 + (x1 - x0) * (voltage - V1) / (V1 - V0)
+        x = secant(V0, x0, V1, x1, voltage)
         x[ch.n:ch.nvar] = np.maximum(x[ch.n:ch.nvar], 0.0)
         return x
 
@@ -198,10 +204,10 @@ class CoupledPair:
             lin.lu = hit[3]
             return hit[2]
         sysm = self.system
-        sysm.set_closure(*self._target(branch, V1))
+        sysm.set_closure(*self.closure(branch, V1))
         lin.reset()
         try:
-            t = voltage_tangent(sysm, x1, V1, lin)
+            t = parameter_tangent(sysm, x1, V1, lin)
         except (RuntimeError, ValueError):
             cache.pop(branch, None)
             return None
@@ -213,7 +219,9 @@ class CoupledPair:
         mem.append((voltage, x.copy()))
         del mem[:-2]
 
-    def _target(self, branch, voltage):
+    def closure(self, branch, voltage) -> tuple:
+        """The closure (``CoupledSystem.set_closure`` arguments) of ``branch`` at ``voltage``: G = 0 for the
+        free state, Q = 0 blocked, Q = f Q₀ for a prescribed flow."""
         if branch == "free":
             return "gradient", 0.0
         if branch == "blocked":
@@ -222,13 +230,13 @@ class CoupledPair:
 
     # ---- one branch at one voltage -----------------------------------------
     def _newton(self, branch, voltage, x0, info, start="pseudo", dtau0=None, fail_fast=False, max_iter=None):
-        sysm = self._configure(voltage)
-        sysm.set_closure(*self._target(branch, voltage))
+        sysm = self.system_at(voltage)
+        sysm.set_closure(*self.closure(branch, voltage))
         if dtau0 is None:
             dtau0 = 1.0 if self._mem(branch) else 0.01
         return newton_steady(sysm, voltage, x0, tol=self.tol, max_iter=max_iter or self.max_iter, solver=self.solver,
                              what=self._what(branch), info=info, start=start, dtau0=dtau0,
-                             linear=self.linear(branch), fail_fast=fail_fast)
+                             linear=self.linear(branch), fail_fast=fail_fast, hint=NEWTON_HINT)
 
     def linear(self, branch) -> ReusedFactorisation:
         """The branch's linear solver, whose LU factors carry over from one Newton step, and one voltage,
@@ -248,7 +256,7 @@ class CoupledPair:
         A prescribed-flow or blocked state whose neighbour in Q (``_q_neighbour_here``) is solved at this
         voltage is continued in Q from it; otherwise, and if that fails, the branch is continued in
         voltage from its own last solution (the first time: from its neighbour, or a ramp)."""
-        info = CoupledInfo()
+        info = NewtonInfo()
         mem = self._mem(branch)
         near = None if mem and mem[-1][0] == voltage else self._q_neighbour_here(branch, voltage)   # its state
         if near is not None:
@@ -270,9 +278,7 @@ class CoupledPair:
             start = min(voltage, RAMP_START_V)
             x, info = self._cold_solve(branch, start, info)
             self._remember(branch, start, x)
-            V = start
-            while V < voltage:
-                V = min(voltage, V * RAMP_FACTOR)
+            for V in geometric_ramp(start, voltage, RAMP_FACTOR):
                 x, info = self._step(branch, V, info)
             return x, info
         return self._step(branch, voltage, info)
@@ -281,7 +287,7 @@ class CoupledPair:
         """The first state of a branch, from the Laplace potential and no charge. With the limited (TVD)
         charge transport, whose Newton does not converge from a cold start on the pump grids, the
         exponentially fitted state is solved first and the TVD state by pseudo-time from it."""
-        sysm = self._configure(voltage)
+        sysm = self.system_at(voltage)
         ch = sysm.charge
         if ch.scheme != "tvd":
             return self._newton(branch, voltage, self._cold(voltage), info)
@@ -312,9 +318,9 @@ class CoupledPair:
         xn + t (Q' − Q'_n) (giving up at once if it leaves its basin); if that fails, pseudo-time
         stepping from xn (at most ``Q_PSEUDO_ITERATIONS`` steps for a branch with a past, which then
         continues in voltage instead: ``steady``)."""
-        sysm = self._configure(voltage)
+        sysm = self.system_at(voltage)
         Qn = sysm.flow_rate(xn)
-        _, Q = self._target(branch, voltage)
+        _, Q = self.closure(branch, voltage)
         sysm.set_closure("flow", Qn)
         lin = self.linear(branch)
         lin.reset()
@@ -351,7 +357,7 @@ class CoupledPair:
 
     def _predictor_residual(self, branch, voltage, x0):
         sysm = self.system
-        sysm.set_closure(*self._target(branch, voltage))
+        sysm.set_closure(*self.closure(branch, voltage))
         R, _ = sysm.evaluate(sysm.project_closure(x0), voltage, jacobian=False)
         return scaled_norm(R, sysm.scales(voltage))
 
@@ -366,7 +372,7 @@ class CoupledPair:
         same path). A sub-step of 1/2**``MAX_HALVINGS`` of the requested one that still fails is solved by
         pseudo-time stepping from its predictor, the last resort.
         """
-        self._configure(voltage)
+        self.system_at(voltage)
         mem = self._mem(branch)
         span = voltage - mem[-1][0]
         steps = self.__dict__.setdefault("_dv", {})
@@ -378,7 +384,7 @@ class CoupledPair:
             rest = voltage - V1
             step = rest if abs(rest) <= 1.25 * dv else np.copysign(dv, rest)   # no sliver of a last step
             V = V1 + step
-            self._configure(V)
+            self.system_at(V)
             x0 = self._predict(branch, V)
             splittable = abs(step) > min_dv * (1 + 1e-9)
             if splittable and not self._predictor_residual(branch, V, x0) <= PREDICTOR_RESIDUAL:
@@ -417,17 +423,17 @@ class CoupledPair:
         except ConvergenceError as exc:
             if not self.average:
                 raise
-            info, steady_ok = CoupledInfo(residuals=list(exc.history)), False
+            info, steady_ok = NewtonInfo(residuals=list(exc.history)), False
             notes.append(f"no steady {branch} state found at {voltage / 1e3:.4g} kV (Newton did not converge); "
                          "time-averaged from the last converged state")
             # integrate in time from a sane state: this branch's last solution (scaled), else its neighbour in Q,
             # else the cold start
-            self._configure(voltage)
+            self.system_at(voltage)
             x = self._predict(branch, voltage) if self._mem(branch) else self._q_neighbour(branch, voltage)
             if x is None:
                 x = self._cold(voltage)
         sysm = self.system
-        sysm.set_closure(*self._target(branch, voltage))
+        sysm.set_closure(*self.closure(branch, voltage))
         growth, freq, modes, fastest = float("nan"), 0.0, None, 0.0
         if self.check_stability and steady_ok:
             _, J = sysm.evaluate(x, voltage)

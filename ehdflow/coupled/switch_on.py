@@ -17,9 +17,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ehdflow.coupled.newton import CoupledInfo
-from ehdflow.coupled.transient import AdaptiveBDF2, TimeHistory
 from ehdflow.errors import ConvergenceError
+from ehdflow.numerics.solvers.bdf import AdaptiveBDF2, TimeHistory
+from ehdflow.numerics.solvers.newton import NewtonInfo
 
 #: integration time in viscous times h²ρ/μ of the channel (the spin-up of the flow), and at least this many
 #: transit times of the ions
@@ -65,7 +65,7 @@ class SwitchOn:
 def settle_time(pair, voltage: float) -> float:
     """Default integration time [s]: ``VISCOUS_TIMES`` viscous times of the channel height, at least
     ``TRANSIT_TIMES`` ion transit times."""
-    sysm = pair._configure(voltage)
+    sysm = pair.system_at(voltage)
     h = sysm.grid.height
     viscous = h * h * sysm.rho / sysm.mu if sysm.rho > 0 else 0.0
     return max(VISCOUS_TIMES * viscous, TRANSIT_TIMES * sysm.charge.transit_time(voltage))
@@ -77,8 +77,8 @@ def switch_on(pair, branch: str, voltage: float, t_end: float | None = None, rto
     closure of ``branch`` ("free": no mean pressure gradient; "blocked": no net flow; a load: its
     prescribed flow, which needs the free flow ``pair._q0``), to ``t_end`` [s] (default
     ``settle_time``), then Newton from the end state. Returns a ``SwitchOn``."""
-    sysm = pair._configure(voltage)
-    sysm.set_closure(*pair._target(branch, voltage))
+    sysm = pair.system_at(voltage)
+    sysm.set_closure(*pair.closure(branch, voltage))
     x0 = sysm.pack(pair.model.cold(sysm.charge, voltage))
     tt = sysm.charge.transit_time(voltage)
     t_end = settle_time(pair, voltage) if t_end is None else float(t_end)
@@ -95,7 +95,7 @@ def switch_on(pair, branch: str, voltage: float, t_end: float | None = None, rto
     x_end = run.x
     scales = sysm.unknown_scales(voltage, x_end)
     try:
-        steady, _ = pair._newton(branch, voltage, x_end, CoupledInfo(), start="newton", fail_fast=True)
+        steady, _ = pair._newton(branch, voltage, x_end, NewtonInfo(), start="newton", fail_fast=True)
         distance = float(np.max(np.abs((x_end - steady) / scales)))
     except ConvergenceError:
         steady, distance = None, float("inf")

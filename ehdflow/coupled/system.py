@@ -29,6 +29,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
+from ehdflow.config.units import KV
 from ehdflow.flow.discretisation import MACSystem
 
 __all__ = ["CoupledSystem"]
@@ -256,6 +257,39 @@ class CoupledSystem:
         rho = self.rho if pseudo_density is None else pseudo_density
         m[self.ne:self.ne + fl.n_u + fl.n_v] = rho
         return m
+
+    # ---- the solver protocol (``numerics.solvers.system``) ---------------------
+    @property
+    def nonnegative(self) -> slice:
+        """The ion densities, clipped at zero by the solvers."""
+        return slice(self.charge.n, self.ne)
+
+    def time_scale(self, voltage) -> float:
+        """The ion transit time d²/(KV) [s]: the unit of the pseudo-time steps."""
+        return self.charge.transit_time(voltage)
+
+    def pseudo_mass(self, voltage):
+        """The pseudo-time mass: ``mass`` with ρ, or for Stokes flow the pseudo-density μ t_transit/h²."""
+        tt = self.time_scale(voltage)
+        pseudo_rho = self.rho if self.rho > 0 else self.mu * tt / self.grid.height ** 2
+        return self.mass(pseudo_rho)
+
+    def project(self, x):
+        """``project_closure``: a start projected onto the closure constraint."""
+        return self.project_closure(x)
+
+    @staticmethod
+    def parameter_label(voltage) -> str:
+        return f"{voltage / KV:.4g} kV"
+
+    def block_norms(self, R, scales) -> dict:
+        """Scaled ∞-norm of each block of a residual (diagnostics)."""
+        r = np.abs(R / scales)
+        ch, fl = self.charge, self.flow
+        n, ne = ch.n, self.ne
+        return {"poisson": float(r[:n].max()), "charge": float(r[n:ne].max()) if ne > n else 0.0,
+                "momentum": float(r[ne:ne + fl.n_u + fl.n_v].max()),
+                "continuity": float(r[ne + fl.n_u + fl.n_v:ne + self.nf].max()), "closure": float(r[-1])}
 
     def pack(self, xe, xf=None, G=0.0):
         x = np.zeros(self.n)

@@ -8,7 +8,9 @@ package ``ehdflow.electric`` imports the built-in ones, which register
 themselves (so importing this module through the package fills it).
 
 A model declares what it can do as class attributes: ``convects_charge``
-(its ``solve`` takes ``velocity=``, needed by two-way coupling).
+(its ``solve`` takes ``velocity=``, needed by two-way coupling, and it
+implements the two-way protocol of ``ehdflow.electric.protocol``: ``system``
+and ``result``). ``register`` checks the protocol.
 Every model's ``solve(problem, case, voltage, state=None)`` returns an
 ``ElectricResult``; ``state`` is the ``result.state`` of a previous solve
 (voltage continuation: each voltage of a sweep starts from the last).
@@ -16,6 +18,7 @@ Every model's ``solve(problem, case, voltage, state=None)`` returns an
 
 from __future__ import annotations
 
+from ehdflow.electric.protocol import check_model
 from ehdflow.errors import CaseError
 
 MODELS: dict[str, type] = {}
@@ -23,9 +26,9 @@ MODELS: dict[str, type] = {}
 
 def register(cls):
     """Class decorator: add a charge model to the registry under ``cls.name``."""
-    for attr, kind in (("name", str), ("convects_charge", bool)):
-        if not isinstance(getattr(cls, attr, None), kind):
-            raise TypeError(f"charge model {cls.__name__} must declare {attr} ({kind.__name__}) as a class attribute")
+    missing = check_model(cls)
+    if missing:
+        raise TypeError(f"charge model {cls.__name__} must declare " + "; ".join(missing))
     MODELS[cls.name] = cls
     return cls
 

@@ -31,14 +31,16 @@ def _names(currents: dict) -> dict:
 
 
 class _SpaceChargeModel:
-    """Shared driver: build/cache the system, steady or transient solve, outputs."""
+    """Shared driver: build/cache the system, steady or transient solve, outputs. It implements the
+    two-way protocol of ``ehdflow.electric.protocol`` (``system``, ``solve(velocity=)``, ``result``)."""
 
     convects_charge = True  # solve(..., velocity=(u_faces, v_faces)) adds u·∇q to the transport
 
     def __init__(self):
         self._cache = {}
 
-    def _system(self, problem, case, voltage):
+    def system(self, problem, case, voltage):
+        """The potential–charge system of ``problem`` and ``case`` configured for ``voltage`` [V] (cached)."""
         key = (id(problem), case.input_hash())
         sysm = self._cache.get(key)
         if sysm is None:
@@ -60,7 +62,7 @@ class _SpaceChargeModel:
 
     def solve(self, problem, case, voltage: float, state=None, velocity=None) -> ElectricResult:
         """Steady solve (or, if ``[charge] transient_time_s`` > 0, a transient from charge-free liquid)."""
-        sysm = self._system(problem, case, voltage)
+        sysm = self.system(problem, case, voltage)
         un = None if velocity is None else sysm.faces.normal_velocity(velocity, problem.grid)
         if case.charge.transient_time_s > 0:
             hist = self.transient(problem, case, voltage, case.charge.transient_time_s,
@@ -85,7 +87,7 @@ class _SpaceChargeModel:
     def transient(self, problem, case, voltage: float, t_end: float, n_steps: int, x0=None, velocity=None,
                   record_every: int = 1) -> dict:
         """Backward Euler from ``x0`` (default: Laplace potential, no charge) to ``t_end`` [s]."""
-        sysm = self._system(problem, case, voltage)
+        sysm = self.system(problem, case, voltage)
         un = None if velocity is None else sysm.faces.normal_velocity(velocity, problem.grid)
         x = self.cold(sysm, voltage) if x0 is None else np.array(x0, dtype=float)
         dt = t_end / n_steps

@@ -1,70 +1,24 @@
-"""Steady incompressible Navier–Stokes: damped Newton with sparse LU and density continuation."""
+"""Steady incompressible Navier–Stokes: damped Newton (``numerics.solvers.newton``) and density continuation."""
 
 from __future__ import annotations
 
 import numpy as np
-import scipy.sparse.linalg as spla
 
 from ehdflow.errors import CaseError, ConvergenceError
 from ehdflow.flow.discretisation import MACSystem
 from ehdflow.flow.parameters import FlowParameters, check_inputs, make_solution
+from ehdflow.numerics.solvers.newton import newton_damped
 
 __all__ = ["solve_steady_flow", "newton_solve"]
 
 
-def lu_factor(J):
-    """Sparse LU of a saddle-point Jacobian (SuperLU, COLAMD ordering)."""
-    return spla.splu(J, permc_spec="COLAMD")
-
-
 def newton_solve(system: MACSystem, x0, rho, mu, fu, fv, tol, max_iter, r_ref, history=None,
                  chord_ratio: float = 0.05, stall_after: int = 4):
-    """Damped Newton on ``system`` from ``x0``; returns (x, history, converged).
-
-    ``r_ref`` normalises the residual. Once a Newton step has contracted the
-    residual by ``chord_ratio`` or better, the LU factors are reused (chord
-    steps) while each such step still gains a factor of 5; otherwise the
-    Jacobian is refreshed. ``max_iter`` counts LU factorisations; the attempt
-    is abandoned early when after ``stall_after`` factorisations the residual
-    is still above 0.3 of its starting value (the caller then continues in rho).
-    """
-    history = [] if history is None else history
-    x = x0.copy()
-    r = system.residual(x, rho, mu, fu, fv)
-    rn = system.residual_norm(r, mu) / r_ref
-    start = len(history)
-    history.append(rn)
-    if rn <= tol:
-        return x, history, True
-    lu, chord = None, False
-    n_fact = 0
-    while True:
-        if not chord:
-            if n_fact >= max_iter or (n_fact >= stall_after and rn > 0.3 * history[start]):
-                return x, history, False  # out of iterations, or stalling far from the solution
-            lu = lu_factor(system.jacobian(x, rho, mu))
-            n_fact += 1
-        dx = lu.solve(-r)
-        step = 1.0
-        for _ls in range(1 if chord else 8):
-            xt = x + step * dx
-            rt = system.residual(xt, rho, mu, fu, fv)
-            rnt = system.residual_norm(rt, mu) / r_ref
-            if np.isfinite(rnt) and (rnt < (1.0 - 1e-4 * step) * rn if not chord else rnt < 0.2 * rn) \
-                    or rnt <= tol:
-                break
-            step *= 0.5
-        else:
-            if chord:  # chord step not good enough: refresh the Jacobian at x
-                chord = False
-                continue
-            return x, history, False
-        ratio = rnt / rn
-        x, r, rn = xt, rt, rnt
-        history.append(rn)
-        if rn <= tol:
-            return x, history, True
-        chord = ratio <= chord_ratio and step == 1.0 or (chord and ratio < 0.2)
+    """Damped Newton on ``system`` from ``x0`` (``numerics.solvers.newton.newton_damped``); returns
+    (x, history, converged). ``r_ref`` normalises the residual; ``max_iter`` counts LU factorisations."""
+    return newton_damped(lambda x: system.residual(x, rho, mu, fu, fv), lambda x: system.jacobian(x, rho, mu),
+                         lambda r: system.residual_norm(r, mu) / r_ref, x0, tol, max_iter, history,
+                         chord_ratio=chord_ratio, stall_after=stall_after)
 
 
 def solve_steady_flow(grid, rho: float, mu: float, body_force=None, solid=None,

@@ -15,7 +15,8 @@ import numpy as np
 from ehdflow.errors import CaseError, ConvergenceError
 from ehdflow.flow.discretisation import MACSystem
 from ehdflow.flow.parameters import FlowParameters, FlowSolution, check_inputs, make_solution
-from ehdflow.flow.steady import lu_factor
+from ehdflow.numerics.solvers.bdf import bdf2_coefficients
+from ehdflow.numerics.solvers.sparse import lu
 
 __all__ = ["solve_transient_flow", "TransientFlowResult"]
 
@@ -96,7 +97,7 @@ def solve_transient_flow(grid, rho: float, mu: float, dt: float, t_end: float, b
     x_prev = None
     n_steps = int(np.ceil(t_end / dt - 1e-9))
     times, energy, flow, change = [0.0], [system.kinetic_energy(x, rho)], [system.flow_rate(x)], [np.nan]
-    lu, lu_coeff, n_fact = None, None, 0
+    factors, lu_coeff, n_fact = None, None, 0
     # forcing scale: steady residual of the fluid at rest (body force, G, moving lid)
     forcing_norm = system.residual_norm(system.residual(np.zeros(system.n_unknowns), rho, mu, fu, fv), mu)
     steady = False
@@ -104,12 +105,9 @@ def solve_transient_flow(grid, rho: float, mu: float, dt: float, t_end: float, b
     for step in range(n_steps):
         t_next = min((step + 1) * dt, t_end)
         h = t_next - t
-        if x_prev is None:  # BDF1 start
-            c0, rhs_vel = rho / h, rho / h * x[: nu_ + nv_]
-        else:  # variable-step BDF2, w = h / h_prev (w = 1: 3/2, -2, 1/2)
-            w = h / h_prev
-            c0 = (1 + 2 * w) / (1 + w) * rho / h
-            rhs_vel = rho / h * ((1 + w) * x[: nu_ + nv_] - w * w / (1 + w) * x_prev[: nu_ + nv_])
+        coef, a1, a2 = bdf2_coefficients(h, None if x_prev is None else h_prev)   # BDF1 start, then BDF2
+        c0 = coef * rho
+        rhs_vel = rho / h * (x[: nu_ + nv_] if x_prev is None else a1 * x[: nu_ + nv_] - a2 * x_prev[: nu_ + nv_])
         xn = x.copy()
         history = []
         ref = None
@@ -124,11 +122,11 @@ def solve_transient_flow(grid, rho: float, mu: float, dt: float, t_end: float, b
             if history[-1] <= newton_tol:
                 break
             slow = len(history) >= 2 and history[-1] > 0.1 * history[-2]
-            if lu is None or abs(lu_coeff - c0) > 1e-12 * c0 or slow:
-                lu = lu_factor(system.jacobian(xn, rho, mu, mass_coefficient=c0))
+            if factors is None or abs(lu_coeff - c0) > 1e-12 * c0 or slow:
+                factors = lu(system.jacobian(xn, rho, mu, mass_coefficient=c0))
                 lu_coeff = c0
                 n_fact += 1
-            xn = xn - lu.solve(r)
+            xn = xn - factors.solve(r)
         else:
             raise ConvergenceError(f"transient BDF2 Newton at t = {t + h:.6g} s", history, newton_tol,
                                    make_solution(system, x, params, history, step, time=t))

@@ -1,7 +1,7 @@
 """The pump's dynamic response from a transient solve of the blocked pair cell, for the ring model.
 
 At each voltage V two BDF2 runs of the monolithic coupled system
-(``ehdflow.coupled.transient.bdf2``, closure Q = 0 at every instant, the
+(``ehdflow.numerics.solvers.bdf.bdf2``, closure Q = 0 at every instant, the
 blocked state of ``ehdflow.coupled.pair``) give the pressure rise per pair
 Δp(t) = −G(t) L:
 
@@ -124,15 +124,15 @@ def step_response(case, voltage: float, steps_per_transit: int = 20, on_transit_
                   off_transit_times: float = 5.0, fine_steps: int = 20, log=None) -> dict:
     """The on and off runs of the blocked pair cell of ``case`` at ``voltage`` [V] and their fits (a dict)."""
     from ehdflow.coupled.pair import CoupledPair
-    from ehdflow.coupled.transient import bdf2
     from ehdflow.domain.problem import build_problem
     from ehdflow.electric.registry import get_model
+    from ehdflow.numerics.solvers.bdf import bdf2
 
     t0 = time.perf_counter()
     problem = build_problem(case, 0)
     model = get_model(case.electric.model)
     pair = CoupledPair(problem, case, model)
-    sysm = pair._configure(voltage)
+    sysm = pair.system_at(voltage)
     sysm.set_closure("flow", 0.0)
     tt = sysm.charge.transit_time(voltage)
     dt = tt / steps_per_transit
@@ -147,7 +147,7 @@ def step_response(case, voltage: float, steps_per_transit: int = 20, on_transit_
     sysm = pair.system
     sysm.set_closure("flow", 0.0)
     p_ss = obs(x_ss)
-    off_base = pair._configure(0.0)   # the charge system at 0 V (no injection); same unknowns
+    off_base = pair.system_at(0.0)   # the charge system at 0 V (no injection); same unknowns
     off_base.set_closure("flow", 0.0)
     off_sys = _FixedScales(off_base, voltage)
     x, _, off = bdf2(off_sys, 0.0, x_ss, dt / 10, fine_steps, obs)

@@ -156,8 +156,8 @@ def _stability(pair, branch, voltage, x):
     from ehdflow.coupled.pair import STABILITY_SHIFTS
     from ehdflow.numerics.solvers.eigen import leading_eigenvalues
 
-    sysm = pair._configure(voltage)
-    sysm.set_closure(*pair._target(branch, voltage))
+    sysm = pair.system_at(voltage)
+    sysm.set_closure(*pair.closure(branch, voltage))
     _, J = sysm.evaluate(x, voltage)
     tt = sysm.charge.transit_time(voltage)
     st = leading_eigenvalues(J, sysm.mass(), shifts=tuple(s / tt for s in STABILITY_SHIFTS), solver="superlu",

@@ -24,18 +24,17 @@ solved by Newton.
 
 from __future__ import annotations
 
-import time
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from ehdflow.electric.charge.faces import build_faces
-from ehdflow.errors import ConvergenceError
 from ehdflow.numerics.diffusion import assemble_diffusion
 from ehdflow.numerics.kernels import get_backend
+from ehdflow.numerics.solvers.newton import newton_plain, newton_pseudo_transient
+from ehdflow.numerics.solvers.sparse import lu
 
 #: face-flux schemes of the species transport (``[charge] transport_scheme``)
 SCHEMES = ("exponential_fitting", "tvd")
@@ -51,14 +50,6 @@ class Species:
     sign: float
     mobility: float
     diffusivity: float
-
-
-@dataclass(eq=False)
-class NewtonInfo:
-    iterations: int = 0
-    residuals: list = field(default_factory=list)
-    steps: list = field(default_factory=list)
-    wall_time: float = 0.0
 
 
 class ChargeSystem:
@@ -124,7 +115,7 @@ class ChargeSystem:
 
     def laplace(self, voltage: float) -> np.ndarray:
         if self._laplace is None:
-            self._laplace = spla.splu(self.A.tocsc()).solve(self.rhs1)
+            self._laplace = lu(self.A).solve(self.rhs1)
         return voltage * self._laplace
 
     def charge_scale(self, voltage: float) -> float:
@@ -324,57 +315,28 @@ class ChargeSystem:
 
     def solve_steady(self, voltage, x0=None, un=None, tol=1e-8, max_iter=60, dtau0=0.1,
                      what="space-charge Newton"):
-        """Newton with pseudo-transient continuation; returns (x, NewtonInfo).
+        """Newton with pseudo-transient continuation (``numerics.solvers.newton.newton_pseudo_transient``);
+        returns (x, StepInfo).
 
         With the TVD scheme each step is backtracked until the scaled residual's 2-norm falls (see
         ``_backtrack``)."""
-        t0 = time.perf_counter()
         x = self.initial(voltage) if x0 is None else np.array(x0, dtype=float)
         n = self.n
-        tt = self.transit_time(voltage)
-        dtau = dtau0 * tt
-        info = NewtonInfo()
-        R, J = self.evaluate(x, voltage, un)
-        r = float(np.max(np.abs(self.scaled(R, voltage))))
-        info.residuals.append(r)
         mass = np.zeros(self.nvar)
         mass[n:] = np.tile(np.where(self.free, self.area, 0.0), len(self.species))
-        for it in range(1, max_iter + 1):
-            pseudo = dtau < 1e12 * tt
-            M = J + sp.diags(mass / dtau) if pseudo else J
-            try:
-                dx = spla.splu(M.tocsc()).solve(-R)
-            except RuntimeError:
-                raise ConvergenceError(what + " (singular Jacobian)", info.residuals, tol, state=x) from None
-            xn = x + dx
-            xn[n:] = np.maximum(xn[n:], 0.0)
-            if self.scheme == "tvd":
-                xn = self._backtrack(x, dx, R, xn, voltage, un)
-            Rn, Jn = self.evaluate(xn, voltage, un)
-            rn = float(np.max(np.abs(self.scaled(Rn, voltage))))
-            if not np.isfinite(rn) or (rn > 1e3 * r and rn > 1e-6):
-                dtau *= 0.1                       # too bold: retreat in pseudo-time
-                info.residuals.append(rn)
-                info.steps.append(np.inf)
-                if dtau < 1e-8 * tt:
-                    break
-                continue
+
+        def step_size(x, xn, dx):
             qref = max(self.charge_scale(voltage), float(np.max(xn[n:])) if xn.size > n else 0.0)
-            step = max(float(np.max(np.abs(dx[:n]))) / abs(voltage),
-                       float(np.max(np.abs(xn[n:] - x[n:]))) / qref)
-            x, R, J = xn, Rn, Jn
-            info.residuals.append(rn)
-            info.steps.append(step)
-            info.iterations = it
-            if step <= tol and not pseudo:
-                info.wall_time = time.perf_counter() - t0
-                return x, info
-            dtau = dtau * min(100.0, max(0.5, r / max(rn, 1e-300)))
-            if rn < 1e-3:
-                dtau = max(dtau, 1e13 * tt)        # close: pure Newton
-            r = rn
-        info.wall_time = time.perf_counter() - t0
-        raise ConvergenceError(what, info.residuals, tol, state=x)
+            return max(float(np.max(np.abs(dx[:n]))) / abs(voltage), float(np.max(np.abs(xn[n:] - x[n:]))) / qref)
+
+        line_search = None
+        if self.scheme == "tvd":
+            def line_search(x, dx, R, xn):
+                return self._backtrack(x, dx, R, xn, voltage, un)
+        return newton_pseudo_transient(lambda y: self.evaluate(y, voltage, un),
+                                       lambda R: float(np.max(np.abs(self.scaled(R, voltage)))), step_size, x,
+                                       mass, self.transit_time(voltage), slice(n, None), tol=tol, max_iter=max_iter,
+                                       dtau0=dtau0, line_search=line_search, what=what)
 
     def _backtrack(self, x, dx, R, xn, voltage, un, halvings=10):
         """The step x + λ dx (λ = 1, ½, ¼, …; q clipped at 0) whose scaled residual 2-norm first falls below
@@ -392,24 +354,20 @@ class ChargeSystem:
         return xn
 
     def step_transient(self, voltage, x_old, dt, un=None, tol=1e-10, max_iter=30):
-        """One backward-Euler step of length ``dt`` [s]; returns (x, NewtonInfo)."""
+        """One backward-Euler step of length ``dt`` [s] (``numerics.solvers.newton.newton_plain``);
+        returns (x, StepInfo)."""
         n = self.n
         q_old = [x_old[(s + 1) * n:(s + 2) * n] for s in range(len(self.species))]
-        x = np.array(x_old, dtype=float)
-        info = NewtonInfo()
-        for it in range(1, max_iter + 1):
-            R, J = self.evaluate(x, voltage, un, dt=dt, q_old=q_old)
-            info.residuals.append(float(np.max(np.abs(self.scaled(R, voltage)))) if voltage else 0.0)
-            dx = spla.splu(J).solve(-R)
-            x = x + dx
+
+        def step_size(x, dx):
             qref = max(self.charge_scale(voltage) if voltage else 0.0, float(np.max(np.abs(x[n:]))), 1e-300)
             vref = max(abs(voltage), float(np.max(np.abs(x[:n]))), 1e-300)
-            step = max(float(np.max(np.abs(dx[:n]))) / vref, float(np.max(np.abs(dx[n:]))) / qref)
-            info.steps.append(step)
-            info.iterations = it
-            if step <= tol:
-                return x, info
-        raise ConvergenceError("space-charge transient Newton", info.steps, tol, state=x)
+            return max(float(np.max(np.abs(dx[:n]))) / vref, float(np.max(np.abs(dx[n:]))) / qref)
+
+        return newton_plain(lambda y: self.evaluate(y, voltage, un, dt=dt, q_old=q_old), step_size, x_old, tol=tol,
+                            max_iter=max_iter, what="space-charge transient Newton",
+                            residual_norm=lambda R: float(np.max(np.abs(self.scaled(R, voltage)))) if voltage
+                            else 0.0)
 
     # ---- outputs ------------------------------------------------------
     def face_fluxes(self, x, voltage, un=None):

@@ -1,13 +1,17 @@
-"""Time-accurate BDF2 on the monolithic system, and time averages of an unsteady pump state.
+"""BDF time integration and time averages: the one home of implicit time stepping in ehdflow.
 
-Each step solves  M (3xⁿ⁺¹ − 4xⁿ + xⁿ⁻¹)/(2Δt) + R(xⁿ⁺¹) = 0  (the first step
+On a system of the ``system`` protocol (M ẋ + R(x) = 0 with ``system.mass()``
+the diagonal of M; rows with M = 0 are algebraic and hold at every instant),
+each step solves  M (3xⁿ⁺¹ − 4xⁿ + xⁿ⁻¹)/(2Δt) + R(xⁿ⁺¹) = 0  (the first step
 is backward Euler) by Newton's method on the exact Jacobian J + (3/2Δt) M,
 each linear system solved by GMRES preconditioned with LU factors kept
 across iterations and steps (``linear.ReusedFactorisation``), refactorised
 only when GMRES stalls. A step whose Newton iteration does not converge is
-halved (up to six times). The
-algebraic rows (Poisson, continuity, the closure) hold at every instant, so a
-blocked cell (closure Q = 0) carries no net flow at any time.
+halved (up to six times). For the
+coupled pair the algebraic rows (Poisson, continuity, the closure) hold at
+every instant, so a blocked cell (closure Q = 0) carries no net flow at any
+time. ``bdf2_coefficients`` gives the variable-step BDF2 weights that every
+BDF2 in ehdflow uses (also the flow-only integrator of ``ehdflow.flow``).
 
 ``AdaptiveBDF2`` takes variable steps chosen from a local error estimate
 (Milne's device on a quadratic predictor), so Δt follows the accuracy of the
@@ -27,9 +31,9 @@ import numpy as np
 import scipy.sparse as sp
 from scipy import stats
 
-from ehdflow.numerics.solvers.sparse import ReusedFactorisation
-from ehdflow.coupled.newton import scaled_norm
 from ehdflow.errors import ConvergenceError
+from ehdflow.numerics.solvers.newton import scaled_norm
+from ehdflow.numerics.solvers.sparse import ReusedFactorisation
 
 
 @dataclass(eq=False)
@@ -43,6 +47,16 @@ class TimeHistory:
     factorisations: int = 0
     wall_time: float = 0.0
     rejected: int = 0
+
+
+def bdf2_coefficients(h: float, h_prev: float | None):
+    """(c, a₁, a₂) of the variable-step BDF2 step of length ``h`` after one of ``h_prev`` [s]:
+    ẋₙ₊₁ ≈ c xₙ₊₁ − (a₁ xₙ − a₂ xₙ₋₁)/h, with ω = h/hₙ₋₁, c = (1+2ω)/((1+ω)h), a₁ = 1+ω,
+    a₂ = ω²/(1+ω) (ω = 1: 3/(2h), 2, ½). ``h_prev`` None: backward Euler (1/h, 1, 0)."""
+    if h_prev is None:
+        return 1.0 / h, 1.0, 0.0
+    w = h / h_prev
+    return (1 + 2 * w) / ((1 + w) * h), 1 + w, w * w / (1 + w)
 
 
 def _implicit_solve(system, voltage, xn, coef, rhs_mass, mass, scales, lin, tol, max_iter):
@@ -72,8 +86,7 @@ def bdf2(system, voltage, x0, dt, n_steps, observe, x_prev=None, tol=1e-8, max_i
     f0 = lin.factorisations
     mass = system.mass()
     scales = system.scales(voltage)
-    ch = system.charge
-    n, ne = ch.n, system.ne
+    nonneg = system.nonnegative
     x_old, x = (None if x_prev is None else np.array(x_prev, float)), np.array(x0, float)
     t_start = hist.times[-1] if hist.times else 0.0
     for step in range(1, n_steps + 1):
@@ -83,7 +96,7 @@ def bdf2(system, voltage, x0, dt, n_steps, observe, x_prev=None, tol=1e-8, max_i
         else:
             coef, rhs_mass = 1.5 / dt, mass * (2.0 * x - 0.5 * x_old) / dt
             xn = 2.0 * x - x_old                      # linear extrapolation as the predictor
-        xn[n:ne] = np.maximum(xn[n:ne], 0.0)
+        xn[nonneg] = np.maximum(xn[nonneg], 0.0)
         xn, r, it, ok = _implicit_solve(system, voltage, xn, coef, rhs_mass, mass, scales, lin, tol, max_iter)
         if not ok:
             if depth < 6:                       # halve the step: two half steps from x, then continue
@@ -160,8 +173,7 @@ class AdaptiveBDF2:
     def step(self, t_end):
         """One accepted step towards ``t_end`` [s], never past it (the last two before it equal rather than
         one sliver): (t, x, Newton iterations)."""
-        ch, sysm = self.system.charge, self.system
-        n, ne, m = ch.n, sysm.ne, self.mass
+        sysm, m, nonneg = self.system, self.mass, self.system.nonnegative
         for attempt in range(40):
             h, rest = min(self.dt, self.dt_max), t_end - self.t
             if h >= rest:
@@ -173,12 +185,11 @@ class AdaptiveBDF2:
                 coef, rhs = 1.0 / h, m * xn_1 / h
                 xp = xn_1.copy()
             else:
-                w = h / (tn - self.ts[-2])
-                coef = (1 + 2 * w) / ((1 + w) * h)
-                rhs = m * ((1 + w) * xn_1 - w * w / (1 + w) * self.xs[-2]) / h
+                coef, a1, a2 = bdf2_coefficients(h, tn - self.ts[-2])
+                rhs = m * (a1 * xn_1 - a2 * self.xs[-2]) / h
                 xp = _extrapolate(self.ts, self.xs, tn + h)
             start = xp.copy()                     # Newton starts from non-negative densities; the error
-            start[n:ne] = np.maximum(start[n:ne], 0.0)   # estimate uses the predictor itself
+            start[nonneg] = np.maximum(start[nonneg], 0.0)   # estimate uses the predictor itself
             x, r, it, ok = _implicit_solve(sysm, self.voltage, start, coef, rhs, m, self.scales, self.lin,
                                            self.tol, self.max_iter)
             if not ok:
