@@ -75,8 +75,8 @@ def convergence_plot(path, grids=(100, 200, 400, 800, 1600, 3200)):
     from scipy.constants import epsilon_0
 
     from ehdflow.config.case import case_from_dict
-    from ehdflow.electric.charge.exact import PlateInjection
-    from ehdflow.electric.charge.plates import plate_problem
+    from ehdflow.verification.exact import PlateInjection
+    from ehdflow.verification.plates import plate_problem
 
     C, d, V = 1e4, 1e-3, 1000.0
     case = case_from_dict({"charge": {"diffusion": False, "injection_strength_C": C},

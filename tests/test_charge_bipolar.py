@@ -5,9 +5,9 @@ import pytest
 from scipy.constants import epsilon_0
 
 from ehdflow.config.case import case_from_dict
-from ehdflow.electric.charge.plates import plate_problem
 from ehdflow.electric.registry import get_model
 from ehdflow.electric.space_charge import equilibrium_density
+from ehdflow.verification.plates import plate_problem
 
 D_GAP = 1e-3
 

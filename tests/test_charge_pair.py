@@ -8,9 +8,9 @@ import pytest
 from ehdflow.config.case import case_from_dict, load_case
 from ehdflow.config.charge import INJECTION_LAWS
 from ehdflow.domain.problem import build_problem
-from ehdflow.electric.charge.plates import plate_problem
 from ehdflow.electric.registry import get_model, model_names
 from ehdflow.errors import ConvergenceError
+from ehdflow.verification.plates import plate_problem
 
 ROOT = Path(__file__).resolve().parents[1]
 

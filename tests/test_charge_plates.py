@@ -3,7 +3,7 @@
 Emitter = bottom plate at V, collector = top plate grounded, no diffusion,
 no flow. Space-charge-limited (C -> inf): J = (9/8) eps K V^2/d^3,
 phi = V (1 - (z/d)^{3/2}), static pressure rise (9/8) eps V^2/d^2.
-Finite C: E^2 linear in z (ehdflow.electric.charge.exact, derived in its docstring).
+Finite C: E^2 linear in z (ehdflow.verification.exact, derived in its docstring).
 """
 
 import numpy as np
@@ -11,9 +11,9 @@ import pytest
 from scipy.constants import epsilon_0
 
 from ehdflow.config.case import case_from_dict
-from ehdflow.electric.charge.exact import PlateInjection, current_factor
-from ehdflow.electric.charge.plates import plate_problem
 from ehdflow.electric.registry import get_model
+from ehdflow.verification.exact import PlateInjection, current_factor
+from ehdflow.verification.plates import plate_problem
 
 D_GAP = 1e-3
 V = 1000.0

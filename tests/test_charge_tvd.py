@@ -17,13 +17,13 @@ from scipy.constants import epsilon_0
 
 from ehdflow.config.case import case_from_dict, load_case
 from ehdflow.domain.geometry import EMITTER
-from ehdflow.electric.charge.exact import PlateInjection
 from ehdflow.electric.charge.injection import ConstantInjection, LinearOnsetInjection
-from ehdflow.electric.charge.plates import plate_problem
 from ehdflow.electric.charge.system import ChargeSystem, Species
 from ehdflow.electric.registry import get_model
 from ehdflow.numerics.kernels import charge_tvd as nb
 from ehdflow.numerics.kernels import charge_tvd_reference as ref
+from ehdflow.verification.exact import PlateInjection
+from ehdflow.verification.plates import plate_problem
 
 PSI_MAX = 1.0752439988532676   # max of ψ(r) = 2r²(1+r)/(1+r²)², at r = 1.343 (computed on a 1e-4 grid in r)
 

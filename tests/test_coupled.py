@@ -17,10 +17,10 @@ from ehdflow.coupled.pair import CoupledPair
 from ehdflow.coupled.system import CoupledSystem
 from ehdflow.coupled.transient import batch_interval, bdf2
 from ehdflow.domain.problem import build_problem
-from ehdflow.electric.charge.plates import plate_problem
 from ehdflow.electric.registry import get_model
 from ehdflow.errors import ConvergenceError
 from ehdflow.pump.pair import pair_pump_point
+from ehdflow.verification.plates import plate_problem
 
 ROOT = Path(__file__).resolve().parents[1]
 CASE = ROOT / "cases" / "paper_pump_curve.toml"

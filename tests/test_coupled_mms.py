@@ -47,9 +47,9 @@ from ehdflow.coupled.newton import newton_steady
 from ehdflow.coupled.system import CoupledSystem
 from ehdflow.domain.geometry import COLLECTOR, EMITTER, GridTags
 from ehdflow.domain.problem import PairProblem
-from ehdflow.electric.charge.plates import PlateGeometry
 from ehdflow.electric.registry import get_model
 from ehdflow.numerics.grid import StructuredGrid
+from ehdflow.verification.plates import PlateGeometry
 
 D_GAP = 1e-3          # gap d [m]
 WIDTH = 2e-3          # period L [m]

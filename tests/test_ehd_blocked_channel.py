@@ -14,9 +14,9 @@ import pytest
 from scipy.constants import epsilon_0
 
 from ehdflow.config.case import case_from_dict
-from ehdflow.electric.charge.plates import plate_problem
 from ehdflow.electric.registry import get_model
 from ehdflow.flow import solve_steady_flow
+from ehdflow.verification.plates import plate_problem
 
 D, V = 1e-3, 1000.0
 

@@ -1,6 +1,6 @@
 """Electroconvection between parallel plates with unipolar injection: the linear threshold.
 
-The standard verification benchmark of two-way EHD codes (``ehdflow.coupled.electroconvection``):
+The standard verification benchmark of two-way EHD codes (``ehdflow.verification.electroconvection``):
 emitter (bottom) at V, collector grounded, constant injection q0 = C eps V/d^2, no diffusion,
 Stokes flow, a periodic cell one wavelength 2 pi d/k long. The hydrostatic state loses
 stability at the electric Rayleigh number T = eps V/(K mu) = T_c(C):
@@ -18,7 +18,7 @@ import time
 import numpy as np
 import pytest
 
-from ehdflow.coupled import electroconvection as ec
+from ehdflow.verification import electroconvection as ec
 
 C = 10.0
 K_NEAR = 5.14          # k d near the minimum (wavelength 1.22 d)

@@ -55,8 +55,9 @@ def test_refinement_ratio_other_than_two():
 
 
 def test_electroconvection_richardson_is_the_same_estimate():
-    """``coupled.electroconvection.richardson`` (coarse → fine, fine_error relative) is a view of grid_convergence."""
-    from ehdflow.coupled.electroconvection import richardson
+    """``verification.electroconvection.richardson`` (coarse → fine, fine_error relative) is a view of
+    grid_convergence."""
+    from ehdflow.verification.electroconvection import richardson
 
     f = lambda h: 160.0 - 9.0 * h ** 0.9  # noqa: E731
     vals = [f(0.4), f(0.2), f(0.1)]

@@ -21,9 +21,9 @@ from scipy.constants import epsilon_0
 
 from ehdflow.config.case import case_from_dict, load_case
 from ehdflow.domain.problem import build_problem
-from ehdflow.electric.charge.exact import current_factor
-from ehdflow.electric.charge.plates import plate_problem
 from ehdflow.electric.registry import get_model, model_names
+from ehdflow.verification.exact import current_factor
+from ehdflow.verification.plates import plate_problem
 
 ROOT = Path(__file__).resolve().parents[1]
 D_GAP = 1e-3

@@ -24,8 +24,8 @@ import matplotlib  # noqa: E402
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from ehdflow.coupled import electroconvection as ec  # noqa: E402
 from ehdflow.io.atomic import atomic_path  # noqa: E402
+from ehdflow.verification import electroconvection as ec  # noqa: E402
 
 K = 5.14
 GRIDS = (128, 256, 512, 1024, 2048)

@@ -4,7 +4,7 @@ The standard verification benchmark of two-way EHD codes. Plates d apart,
 emitter (bottom, y = 0) at V, collector (top, y = d) grounded, constant
 injection q₀ = C εV/d², no diffusion, Stokes flow, a cell one wavelength
 2π/k long, periodic in x. The hydrostatic state (u = 0, the exact 1-D
-charge solution of ``electric.charge.exact``) loses stability when the
+charge solution of ``verification.exact``) loses stability when the
 electric Rayleigh number T = εV/(Kμ) exceeds T_c(C) (Atten & Lacroix; for
 C → ∞, T_c = 160.75 at k d ≈ 5.14, a wavelength of 1.22 d: one pair of
 counter-rotating rolls; a single roll is 1.22 d wide, π/1.22 = 2.57).
@@ -18,8 +18,8 @@ Two views of the same linearisation, both from ``CoupledSystem.evaluate``:
 - growth rates: σ M y = −J y with ``CoupledSystem.mass`` (|Ω| on the charge
   rows, 0 on the algebraic Poisson, Stokes and continuity rows).
 
-Both are solved by shift-invert Arnoldi (``scipy.sparse.linalg.eigs`` on a
-``LinearOperator`` around one SuperLU factorisation).
+Both are solved by shift-invert Arnoldi (``numerics.solvers.eigen.shift_invert``
+around one equilibrated SuperLU factorisation, ``numerics.solvers.sparse.factorize``).
 
 The upwind face flux F = a_L q_L − a_R q_R with a_L = max(w, 0) is not
 differentiable at w = 0, and on the x-faces of the hydrostatic state w is
@@ -39,13 +39,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 from scipy.constants import epsilon_0
 
 from ehdflow.coupled.system import CoupledSystem
 from ehdflow.numerics.gci import grid_convergence
+from ehdflow.numerics.solvers import sparse
+from ehdflow.numerics.solvers.eigen import shift_invert
 
-__all__ = ["PlateCell", "ScaledLU", "unknown_scales", "plate_cell", "base_state", "base_jacobian", "viscous_split",
+__all__ = ["PlateCell", "unknown_scales", "plate_cell", "base_state", "base_jacobian", "viscous_split",
            "marginal_viscosity", "leading_eigenvalues", "dominant_growth_rate", "growth_threshold", "plate_threshold",
            "critical_point", "richardson", "backward_euler_growth", "collector_current", "finite_amplitude_threshold",
            "spectral_threshold", "spectral_critical_point", "T_C_INFINITE", "T_C_10"]
@@ -96,8 +97,8 @@ def plate_case(C: float):
 def plate_cell(ny: int, k: float, C: float, nx: int = 16, gap: float = 1e-3, voltage: float = 1e3,
                T: float = T_C_INFINITE, yf=None) -> PlateCell:
     """A cell 2π d/k wide on nx × ny uniform cells (or the y faces ``yf``), Stokes flow at Rayleigh number T."""
-    from ehdflow.electric.charge.plates import plate_problem
     from ehdflow.electric.registry import get_model
+    from ehdflow.verification.plates import plate_problem
 
     case = plate_case(C)
     width = 2.0 * np.pi * gap / k
@@ -124,7 +125,7 @@ def base_state(cell: PlateCell) -> np.ndarray:
     R, _ = s.evaluate(x, V, jacobian=False)
     fl = s.flow
     Jf = fl.jacobian(x[s.sl_f], s.rho, s.mu).tocsc()
-    x[s.sl_f] = spla.splu(Jf, permc_spec="COLAMD").solve(-R[s.sl_f])
+    x[s.sl_f] = sparse.lu(Jf).solve(-R[s.sl_f])
     x[s.ne:s.ne + fl.n_u + fl.n_v] = 0.0
     return x
 
@@ -176,36 +177,25 @@ def unknown_scales(cell: PlateCell) -> np.ndarray:
     return c
 
 
-class ScaledLU:
-    """SuperLU of D_r A D_c with D_r = 1/``CoupledSystem.scales`` and D_c = ``unknown_scales``.
+def _factorize(A, cell: PlateCell):
+    """SuperLU of D_r A D_c with D_r = 1/``CoupledSystem.scales`` and D_c = ``unknown_scales``
+    (a ``numerics.solvers.sparse.EquilibratedLU``).
 
     Without the equilibration the rows (Poisson ~ ε, momentum ~ μ/h², continuity ~ 1) and columns
     differ by some twenty orders of magnitude and threshold partial pivoting loses the solve: on
     16 × 128 cells the scaled residual of an unscaled SuperLU (or PARDISO) solve of J + M/Δt is
     6·10⁻³, on 16 × 256 it is O(10), against 10⁻¹⁴ with the equilibration.
     """
-
-    def __init__(self, A, cell: PlateCell):
-        self.r = 1.0 / cell.system.scales(cell.voltage)
-        self.c = unknown_scales(cell)
-        As = (sp.diags(self.r) @ A @ sp.diags(self.c)).tocsc()
-        self.lu = spla.splu(As, permc_spec="COLAMD")
-
-    def solve(self, b):
-        return self.c * self.lu.solve(self.r * b)
-
-
-def _shift_invert(Mshift, rhs_op, n, nev, cell, v0=None):
-    lu = ScaledLU(Mshift, cell)
-    op = spla.LinearOperator((n, n), matvec=lambda y: lu.solve(rhs_op @ y), dtype=float)
-    return spla.eigs(op, k=nev, which="LM", v0=v0, tol=1e-12, maxiter=5000)
+    return sparse.factorize(A, "superlu", row_scale=1.0 / cell.system.scales(cell.voltage),
+                            col_scale=unknown_scales(cell))
 
 
 def marginal_viscosity(A, B, mu_guess: float, cell: PlateCell, nev: int = 6):
     """Real μ > 0 with (A + μ B) y = 0 nearest ``mu_guess``, largest first; (μ values, eigenvectors)."""
     n = A.shape[0]
     rng = np.random.default_rng(0)
-    nu, Y = _shift_invert(A + mu_guess * B, B, n, nev, cell, v0=rng.standard_normal(n) * unknown_scales(cell))
+    nu, Y = shift_invert(_factorize(A + mu_guess * B, cell), B, n, nev,
+                         v0=rng.standard_normal(n) * unknown_scales(cell), tol=1e-12, maxiter=5000)
     ok = np.abs(nu) > 0
     mu = mu_guess - 1.0 / nu[ok]
     Y = Y[:, ok]
@@ -225,7 +215,8 @@ def leading_eigenvalues(J, mass, cell: PlateCell, shift: float = 0.0, k: int = 6
     M = sp.diags(mass)
     rng = np.random.default_rng(1)
     us, rs = unknown_scales(cell), cell.system.scales(cell.voltage)
-    nu, Y = _shift_invert(-(J + shift * M), M, n, k, cell, v0=rng.standard_normal(n) * us)
+    nu, Y = shift_invert(_factorize(-(J + shift * M), cell), M, n, k, v0=rng.standard_normal(n) * us, tol=1e-12,
+                         maxiter=5000)
     ok = np.abs(nu) > 0
     sigma = shift + 1.0 / nu[ok]
     Y = Y[:, ok]
@@ -298,7 +289,7 @@ def backward_euler_growth(cell: PlateCell, x_base, perturbation, dt: float, step
         x_old = x.copy()
         for _it in range(max_newton):
             R, J = s.evaluate(x, V)
-            dx = ScaledLU(J + Md, cell).solve(-(R + M * (x - x_old) / dt))
+            dx = _factorize(J + Md, cell).solve(-(R + M * (x - x_old) / dt))
             x = x + dx
             if np.max(np.abs(dx[n:ne])) <= rtol * amps[-1] + 1e-12 * qs:
                 break
@@ -322,7 +313,7 @@ def dominant_growth_rate(cell: PlateCell, x, dt: float | None = None, tol: float
     dt = 0.5 * cell.transit_time if dt is None else dt
     J = base_jacobian(cell, x)
     M = s.mass()
-    lu = ScaledLU(J + sp.diags(M / dt), cell)
+    lu = _factorize(J + sp.diags(M / dt), cell)
     n, ne = s.charge.n, s.ne
     y = np.zeros(s.n)
     y[n:ne] = np.random.default_rng(seed).standard_normal(ne - n) * M[n:ne]
@@ -438,7 +429,7 @@ def _cheb(N):
 def spectral_threshold(k: float, C: float, N: int = 60) -> float:
     """Marginal T of the continuum problem at wavenumber k d, injection strength C (Chebyshev, N + 1 points).
 
-    Units d, V, εV/d², KV/d; base state E₀ = √(e₀² + 2jz), q₀ = j/E₀ (``electric.charge.exact``).
+    Units d, V, εV/d², KV/d; base state E₀ = √(e₀² + 2jz), q₀ = j/E₀ (``verification.exact``).
     Perturbations ∝ e^{ikx} of w (vertical velocity), φ and q at marginal stability:
 
         (D² − k²)² w = T k² (q₀' φ + E₀ q)          curl-curl of Stokes with the force qE
@@ -450,7 +441,7 @@ def spectral_threshold(k: float, C: float, N: int = 60) -> float:
     """
     import scipy.linalg as sla
 
-    from ehdflow.electric.charge.exact import current_factor
+    from ehdflow.verification.exact import current_factor
 
     Dc, s = _cheb(N)
     z = 0.5 * (1.0 - s)                 # z = 0 (injector) at the first point

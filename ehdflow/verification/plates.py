@@ -2,7 +2,7 @@
 
 Emitter = the bottom wall (y = 0, at the applied voltage), collector = the
 top wall (y = d, grounded), both flush; used by the verification tests
-against the exact solutions of ``exact``.
+against the exact solutions of ``ehdflow.verification.exact``.
 """
 
 from __future__ import annotations
@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ehdflow.domain.geometry import COLLECTOR, EMITTER, GridTags
+from ehdflow.domain.problem import PairProblem
 from ehdflow.numerics.grid import StructuredGrid
 
 
@@ -31,7 +32,6 @@ class PlateGeometry:
 
 def plate_problem(ny: int, d: float = 1e-3, nx: int = 3, yf=None, width: float | None = None):
     """A PairProblem: plates d apart [m] on ``ny`` uniform cells (or faces ``yf``), ``nx`` periodic columns."""
-    from ehdflow.domain.problem import PairProblem  # late: ehdflow.config.case imports this package
     width = d / 10.0 if width is None else width
     if yf is None:
         grid = StructuredGrid.uniform(nx, ny, width, d, periodic_x=True)
