@@ -45,6 +45,7 @@ from ehdflow.coupled.system import CoupledSystem
 from ehdflow.numerics.gci import grid_convergence
 from ehdflow.numerics.solvers import sparse
 from ehdflow.numerics.solvers.eigen import shift_invert
+from ehdflow.numerics.solvers.newton import newton_plain
 
 __all__ = ["PlateCell", "unknown_scales", "plate_cell", "base_state", "base_jacobian", "viscous_split",
            "marginal_viscosity", "leading_eigenvalues", "dominant_growth_rate", "growth_threshold", "plate_threshold",
@@ -287,14 +288,14 @@ def backward_euler_growth(cell: PlateCell, x_base, perturbation, dt: float, step
     qs = s.charge.charge_scale(V)
     for _ in range(steps):
         x_old = x.copy()
-        for _it in range(max_newton):
-            R, J = s.evaluate(x, V)
-            dx = _factorize(J + Md, cell).solve(-(R + M * (x - x_old) / dt))
-            x = x + dx
-            if np.max(np.abs(dx[n:ne])) <= rtol * amps[-1] + 1e-12 * qs:
-                break
-        else:
-            raise RuntimeError("backward-Euler Newton did not converge")
+
+        def evaluate(y, x_old=x_old):
+            R, J = s.evaluate(y, V)
+            return R + M * (y - x_old) / dt, J + Md
+
+        x, _ = newton_plain(evaluate, lambda y, dx: np.max(np.abs(dx[n:ne])), x, tol=rtol * amps[-1] + 1e-12 * qs,
+                            max_iter=max_newton, what="backward-Euler Newton",
+                            factor=lambda A: _factorize(A, cell))
         amps.append(float(np.max(np.abs((x - x_base)[n:ne]))))
     return np.array(amps), x
 
