@@ -12,7 +12,15 @@ of its longest package prefix in ``LAYERS``. Then:
   runs ``a/__init__.py`` and ``a/b/__init__.py``, so those are edges too);
 - reading a case file (``ehdflow.config.load_case``) loads no solver, no
   numba, no scipy.sparse, no matplotlib and no meshio, and ``import ehdflow``
-  loads only layer 0.
+  loads only layer 0;
+- only tests/, docs/, examples/ and benchmarks/ import ``ehdflow.verification``;
+- scipy's sparse direct, Krylov and eigen solvers are called only in
+  ``ehdflow/numerics/solvers/`` (two numerics modules exempt, ``SOLVER_EXEMPT``);
+- no module uses a private name (``_name``) that only another top-level
+  package defines.
+
+Each checker also runs on planted violations, so a checker that silently
+finds nothing fails.
 
 A new package or top-level module must be added to ``LAYERS`` (and to the
 table in docs/architecture.md).
@@ -42,25 +50,27 @@ LAYERS = {
     "ehdflow.config": 1,
     "ehdflow.io": 1,
     "ehdflow.sweep": 1,
-    "ehdflow.numerics": 2,
+    "ehdflow.numerics": 2,          # includes ehdflow.numerics.solvers
     "ehdflow.domain": 3,
     "ehdflow.electric": 4,
     "ehdflow.flow": 4,
-    "ehdflow.coupled": 4.5,
-    "ehdflow.pump": 5,
-    "ehdflow.breakdown": 6,
-    "rom": 6,
-    "ehdflow.jobs": 7,
-    "ehdflow.cli": 8,
-    "ehdflow.api": 8,
+    "ehdflow.coupled": 5,
+    "ehdflow.pump": 6,
+    "ehdflow.verification": 6,      # verification problems: imported only by tests, docs, examples, benchmarks
+    "ehdflow.breakdown": 7,
+    "rom": 7,
+    "ehdflow.jobs": 8,
+    "ehdflow.cli": 9,
+    "ehdflow.api": 9,
 }
 LAYER_NAMES = {0: "version/errors", 1: "foundations", 2: "numerics", 3: "domain", 4: "physics",
-               4.5: "coupled physics", 5: "pump", 6: "breakdown/ring", 7: "jobs", 8: "cli/api", 9: "entry point"}
+               5: "coupled physics", 6: "pump/verification", 7: "breakdown/ring", 8: "jobs", 9: "cli/api",
+               10: "entry point"}
 #: the facade ehdflow/__init__.py (exactly this module, not a prefix): eager imports of layer 0 only
 FACADE = "ehdflow"
 FACADE_LAYER = 0
 #: ``python -m`` entry points: above every layer, and imported by nothing
-ENTRY_POINTS = {"ehdflow.__main__": 9}
+ENTRY_POINTS = {"ehdflow.__main__": 10}
 #: (importing package, imported package) pairs of one layer that may import each other's modules
 #: the sweep engine writes its cache records atomically through ehdflow.io
 SAME_LAYER_ALLOWED: set[tuple[str, str]] = {("ehdflow.sweep", "ehdflow.io")}
@@ -419,6 +429,330 @@ def test_no_import_cycles():
         cycle = shortest_cycle(graph, comp)
         report.append(f"cycle among {len(comp)} module(s) {', '.join(comp)}:\n    " + describe_cycle(graph, cycle))
     assert not comps, f"{len(comps)} import cycle(s) at module level:\n  " + "\n  ".join(report)
+
+
+# -- ehdflow.verification is for tests, docs, examples and benchmarks only ----------------------------------
+
+VERIFICATION = "ehdflow.verification"
+#: the top-level folders whose Python files may import ehdflow.verification (besides the package itself)
+VERIFICATION_USERS = ("tests", "docs", "examples", "benchmarks")
+#: folders never scanned (not the project's source)
+_NOT_SOURCE = {".git", "build", "dist", "__pycache__", ".venv", "venv", "node_modules"}
+
+
+def _under(name: str, package: str) -> bool:
+    return name == package or name.startswith(package + ".")
+
+
+def _absolute_from(module: str, is_pkg: bool, node: ast.ImportFrom) -> str:
+    """``resolve_from`` for a module that need not be on disk (``is_pkg``: it is a package ``__init__``)."""
+    if node.level == 0:
+        return node.module or ""
+    base = module.split(".") if is_pkg else module.split(".")[:-1]
+    if node.level > 1:
+        base = base[:-(node.level - 1)]
+    return ".".join(base + ([node.module] if node.module else []))
+
+
+def verification_imports(tree: ast.AST, module: str, is_pkg: bool = False) -> list[tuple[int, str]]:
+    """(line, text) of each import of ehdflow.verification in ``tree`` (relative imports resolved against
+    ``module``; ``importlib.import_module("ehdflow.verification…")`` too)."""
+    hits = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            hits += [(node.lineno, f"import {a.name}") for a in node.names if _under(a.name, VERIFICATION)]
+        elif isinstance(node, ast.ImportFrom):
+            base = _absolute_from(module, is_pkg, node)
+            names = [a.name for a in node.names if _under(base, VERIFICATION) or _under(f"{base}.{a.name}",
+                                                                                     VERIFICATION)]
+            if names:
+                hits.append((node.lineno, f"from {base} import {', '.join(names)}"))
+        elif (isinstance(node, ast.Call) and node.args and isinstance(node.args[0], ast.Constant)
+              and isinstance(node.args[0].value, str) and _under(node.args[0].value, VERIFICATION)
+              and getattr(node.func, "attr", getattr(node.func, "id", "")) == "import_module"):
+            hits.append((node.lineno, f"import_module({node.args[0].value!r})"))
+    return hits
+
+
+def verification_violations(root: Path, lazy: dict[str, str] | None = None) -> list[str]:
+    """Python files under ``root`` outside ``VERIFICATION_USERS`` and the package itself that import
+    ehdflow.verification; and names of the facade's ``_LAZY`` table that it would load."""
+    out = []
+    for path in sorted(root.rglob("*.py")):
+        rel = path.relative_to(root)
+        if _NOT_SOURCE & set(rel.parts) or any(p.startswith(".") for p in rel.parts[:-1]):
+            continue
+        if rel.parts[0] in VERIFICATION_USERS:
+            continue
+        parts = list(rel.with_suffix("").parts)
+        is_pkg = parts[-1] == "__init__"
+        module = ".".join(parts[:-1] if is_pkg else parts)
+        if _under(module, VERIFICATION):
+            continue
+        tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+        out += [f"{rel}:{line}: {text}" for line, text in verification_imports(tree, module, is_pkg)]
+    out += [f"ehdflow/__init__.py: _LAZY[{name!r}] -> {mod}" for name, mod in (lazy or {}).items()
+            if _under(mod, VERIFICATION)]
+    return out
+
+
+def test_verification_checker_finds_planted_imports(tmp_path):
+    """The checker on a made-up tree: a production import is caught; tests, docs, examples, benchmarks and
+    the package's own imports are not."""
+    files = {
+        "ehdflow/cli/bad.py": "from ehdflow.verification.plates import plate_problem\n",
+        "ehdflow/jobs/bad.py": "def f():\n    from ..verification import exact\n",
+        "ehdflow/api.py": "import ehdflow.verification\nfrom ehdflow import verification\n",
+        "rom/bad.py": "import importlib\nimportlib.import_module('ehdflow.verification.plates')\n",
+        "ehdflow/flow/good.py": "from ehdflow.numerics import grid\n",
+        "ehdflow/verification/__init__.py": "from . import plates\n",
+        "ehdflow/verification/plates.py": "from ehdflow.verification import exact\n",
+        "tests/test_x.py": "from ehdflow.verification.plates import plate_problem\n",
+        "docs/scripts/figure.py": "import ehdflow.verification.exact\n",
+        "examples/demo.py": "from ehdflow.verification import plates\n",
+        "benchmarks/bench.py": "from ehdflow.verification import plates\n",
+    }
+    for rel, text in files.items():
+        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / rel).write_text(text)
+    assert verification_violations(tmp_path, {"plate_problem": "ehdflow.verification.plates",
+                                              "load_case": "ehdflow.config.case"}) == [
+        "ehdflow/api.py:1: import ehdflow.verification",
+        "ehdflow/api.py:2: from ehdflow import verification",
+        "ehdflow/cli/bad.py:1: from ehdflow.verification.plates import plate_problem",
+        "ehdflow/jobs/bad.py:2: from ehdflow.verification import exact",
+        "rom/bad.py:2: import_module('ehdflow.verification.plates')",
+        "ehdflow/__init__.py: _LAZY['plate_problem'] -> ehdflow.verification.plates"]
+
+
+def test_only_tests_docs_examples_benchmarks_import_verification():
+    """ehdflow.verification (layer 6; it may itself import layers 0-5) holds verification problems: no
+    production module imports it, only tests/, docs/ (docs/scripts), examples/ and benchmarks/. (The package
+    may not exist yet; then there is nothing to import.)"""
+    bad = verification_violations(ROOT, LAZY)
+    assert not bad, (f"{len(bad)} production import(s) of {VERIFICATION} (only tests/, docs/, examples/ and "
+                     f"benchmarks/ may import it):\n  " + "\n  ".join(bad))
+
+
+# -- one home for each solver concept: scipy's sparse solvers are called in ehdflow/numerics/solvers/ only ---
+
+#: scipy.sparse.linalg's direct, incomplete-LU, Krylov and eigen solvers
+SCIPY_SOLVERS = ("splu", "spilu", "spsolve", "factorized", "eigs", "eigsh", "gmres", "bicgstab")
+SPARSE_LINALG = "scipy.sparse.linalg"
+SOLVERS_HOME = "ehdflow/numerics/solvers/"
+#: the only modules outside SOLVERS_HOME that may call them (add none: register a solver in solvers/sparse.py)
+SOLVER_EXEMPT = {
+    "ehdflow/numerics/linear_solvers.py": "the user-selectable spsolve baseline of the potential solve",
+    "ehdflow/numerics/multigrid.py": "the coarse-grid direct solve of the multigrid V-cycle",
+}
+
+
+def _dotted(expr: ast.expr, aliases: dict[str, str]) -> str:
+    if isinstance(expr, ast.Name):
+        return aliases.get(expr.id, SPARSE_LINALG if expr.id == "spla" else expr.id)
+    if isinstance(expr, ast.Attribute):
+        return f"{_dotted(expr.value, aliases)}.{expr.attr}"
+    return ""
+
+
+def direct_solver_calls(tree: ast.AST) -> list[tuple[int, str]]:
+    """(line, text) of each use of a ``SCIPY_SOLVERS`` name of scipy.sparse.linalg: ``from
+    scipy.sparse.linalg import splu``, ``scipy.sparse.linalg.splu``, ``spla.splu`` (any alias)."""
+    aliases: dict[str, str] = {}
+    hits = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            for a in node.names:
+                if a.asname:
+                    aliases[a.asname] = a.name
+                else:
+                    aliases[a.name.split(".")[0]] = a.name.split(".")[0]
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            for a in node.names:
+                aliases[a.asname or a.name] = f"{node.module}.{a.name}"
+                if node.module == SPARSE_LINALG and a.name in SCIPY_SOLVERS:
+                    hits.append((node.lineno, f"from {SPARSE_LINALG} import {a.name}"))
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Attribute) and node.attr in SCIPY_SOLVERS \
+                and _dotted(node.value, aliases) == SPARSE_LINALG:
+            hits.append((node.lineno, f"{ast.unparse(node)}"))
+    return sorted(hits)
+
+
+def solver_violations(files: dict[str, str]) -> list[str]:
+    """``path:line: text`` for each scipy solver call in ``files`` (path relative to ROOT -> source) outside
+    ``SOLVERS_HOME`` and ``SOLVER_EXEMPT``."""
+    out = []
+    for rel, text in sorted(files.items()):
+        if rel.startswith(SOLVERS_HOME) or rel in SOLVER_EXEMPT:
+            continue
+        out += [f"{rel}:{line}: {what}" for line, what in direct_solver_calls(ast.parse(text))]
+    return out
+
+
+def test_solver_checker_finds_planted_calls():
+    """The checker on made-up sources: every spelling of a scipy solver call is caught outside the home."""
+    planted = textwrap.dedent("""
+        import scipy.sparse.linalg as spla
+        import scipy.sparse.linalg
+        import scipy.sparse as sp
+        from scipy.sparse import linalg as la
+        from scipy.sparse.linalg import splu, LinearOperator
+        from scipy.sparse.linalg import eigsh as eigen
+        def f(A, b):
+            lu = spla.splu(A)
+            x = scipy.sparse.linalg.spsolve(A, b)
+            w = sp.linalg.eigs(A)
+            y = la.gmres(A, b)
+            op = spla.LinearOperator(A.shape, matvec=lu.solve)
+            return lu.solve(b), np.linalg.solve(A, b)
+        """)
+    assert direct_solver_calls(ast.parse(planted)) == [
+        (6, "from scipy.sparse.linalg import splu"), (7, "from scipy.sparse.linalg import eigsh"),
+        (9, "spla.splu"), (10, "scipy.sparse.linalg.spsolve"), (11, "sp.linalg.eigs"), (12, "la.gmres")]
+    assert direct_solver_calls(ast.parse("def f(A):\n    return spla.bicgstab(A)\n")) == [(2, "spla.bicgstab")]
+    assert direct_solver_calls(ast.parse("import numpy.linalg as la\nla.eigs = 1\nx.splu(A)\n")) == []
+    files = {"ehdflow/flow/steady.py": planted, SOLVERS_HOME + "sparse.py": planted,
+             "ehdflow/numerics/multigrid.py": planted}
+    bad = solver_violations(files)
+    assert len(bad) == 6 and all(v.startswith("ehdflow/flow/steady.py:") for v in bad), bad
+
+
+def test_scipy_solvers_are_called_only_in_numerics_solvers():
+    """One home for each solver concept: a sparse direct, incomplete-LU, Krylov or eigen solve of scipy is
+    called only in ehdflow/numerics/solvers/ (besides the two exempt numerics modules); the rest go through
+    its registry (solvers/sparse.py), eigen.py, newton.py, bdf.py."""
+    files = {str(path.relative_to(ROOT)): path.read_text(encoding="utf-8") for path in FILES.values()}
+    bad = solver_violations(files)
+    assert not bad, (f"{len(bad)} direct call(s) of scipy.sparse.linalg solvers outside {SOLVERS_HOME} (use "
+                     f"ehdflow.numerics.solvers: sparse.py for LU/GMRES, eigen.py for eigenvalues; exempt only: "
+                     f"{', '.join(SOLVER_EXEMPT)}):\n  " + "\n  ".join(bad))
+
+
+# -- no cross-package private calls ----------------------------------------------------------------------------
+
+def package_of(module: str) -> str:
+    """The top-level package a module belongs to: ``ehdflow.coupled.pair`` -> ``ehdflow.coupled``; ``rom.x``
+    -> ``rom``; ``ehdflow`` (the facade) and ``ehdflow.api`` are their own."""
+    parts = module.split(".")
+    return parts[0] if parts[0] != "ehdflow" else ".".join(parts[:2])
+
+
+def _private(name: str) -> bool:
+    return name.startswith("_") and not name.startswith("__")
+
+
+def private_definitions(tree: ast.AST) -> set[str]:
+    """Private names a module defines: functions, classes, methods, module and class attributes, and
+    attributes assigned on ``self``/``cls``."""
+    names = set()
+    body_targets = []
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+            names.add(node.name)
+        if isinstance(node, (ast.Module, ast.ClassDef)):
+            for stmt in node.body:
+                if isinstance(stmt, ast.Assign):
+                    body_targets += stmt.targets
+                elif isinstance(stmt, (ast.AnnAssign, ast.AugAssign)):
+                    body_targets.append(stmt.target)
+        if isinstance(node, ast.Attribute) and isinstance(node.ctx, ast.Store) \
+                and isinstance(node.value, ast.Name) and node.value.id in ("self", "cls"):
+            names.add(node.attr)
+    for t in body_targets:
+        for n in ast.walk(t):
+            if isinstance(n, ast.Name):
+                names.add(n.id)
+    return {n for n in names if _private(n)}
+
+
+def private_uses(tree: ast.AST, module: str, is_pkg: bool = False) -> list[tuple[int, str, str, str | None]]:
+    """(line, name, text, package imported from or None) of each ``x._name`` (x not self/cls) and each
+    ``from M import _name`` in ``tree``."""
+    uses = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Attribute) and _private(node.attr) and not (
+                isinstance(node.value, ast.Name) and node.value.id in ("self", "cls")):
+            uses.append((node.lineno, node.attr, ast.unparse(node), None))
+        elif isinstance(node, ast.ImportFrom):
+            base = _absolute_from(module, is_pkg, node)
+            if _ours(base):
+                uses += [(node.lineno, a.name, f"from {base} import {a.name}", package_of(base))
+                         for a in node.names if _private(a.name)]
+    return uses
+
+
+def private_violations(definitions: dict[str, set[str]],
+                       uses: dict[str, tuple[str, list[tuple[int, str, str, str | None]]]]) -> list[str]:
+    """``definitions``: package -> private names defined in it; ``uses``: module -> (path, private_uses).
+    A use in package P of a name that P does not define but another package Q does is a violation."""
+    out = []
+    for module, (path, found) in sorted(uses.items()):
+        P = package_of(module)
+        own = definitions.get(P, set())
+        for line, name, text, source in found:
+            if name in own:
+                continue
+            homes = ([source] if source is not None and source != P and name in definitions.get(source, ())
+                     else [] if source is not None
+                     else sorted(Q for Q, defs in definitions.items() if Q != P and name in defs))
+            if homes:
+                out.append(f"{path}:{line}: {text}  [{P} uses a private name of {', '.join(homes)}]")
+    return out
+
+
+def test_private_checker_finds_planted_calls():
+    """The checker on made-up sources: another package's private method or import is caught; self/cls, the
+    package's own private names and names no package of ours defines are not."""
+    electric = ast.parse(textwrap.dedent("""
+        _TABLE = {}
+        class Model:
+            _cache = None
+            def _system(self, problem):
+                self._lu = None
+        def _helper():
+            pass
+        """))
+    coupled = ast.parse(textwrap.dedent("""
+        from ehdflow.electric.space_charge import _helper, solve
+        from ..electric import _TABLE
+        from .linear import _own
+        def _own():
+            pass
+        class Pair:
+            def step(self, model):
+                ch = model._system(self.problem)
+                self._system = ch
+                other._own()
+                model._lu.solve(cls._cache)
+                return np.linalg._umath_linalg, x._own
+        """))
+    definitions = {"ehdflow.electric": private_definitions(electric), "ehdflow.coupled": private_definitions(coupled)}
+    assert definitions == {"ehdflow.electric": {"_TABLE", "_cache", "_system", "_lu", "_helper"},
+                           "ehdflow.coupled": {"_own", "_system"}}
+    uses = {"ehdflow.coupled.pair": ("ehdflow/coupled/pair.py", private_uses(coupled, "ehdflow.coupled.pair"))}
+    assert private_violations(definitions, uses) == [
+        "ehdflow/coupled/pair.py:2: from ehdflow.electric.space_charge import _helper  "
+        "[ehdflow.coupled uses a private name of ehdflow.electric]",
+        "ehdflow/coupled/pair.py:3: from ehdflow.electric import _TABLE  "
+        "[ehdflow.coupled uses a private name of ehdflow.electric]",
+        "ehdflow/coupled/pair.py:12: model._lu  [ehdflow.coupled uses a private name of ehdflow.electric]"]
+    # the planted ``model._system`` is the coupled package's own name here; without its ``self._system`` it is not
+    definitions["ehdflow.coupled"].discard("_system")
+    assert any("model._system" in v for v in private_violations(definitions, uses))
+
+
+def test_no_cross_package_private_calls():
+    """A module does not reach into another package's private names (``x._name`` or ``from … import _name``
+    where only another top-level package defines ``_name``): make the name public there, or move the code."""
+    trees = {m: ast.parse(p.read_text(encoding="utf-8"), filename=str(p)) for m, p in FILES.items()}
+    definitions: dict[str, set[str]] = defaultdict(set)
+    for m, tree in trees.items():
+        definitions[package_of(m)] |= private_definitions(tree)
+    uses = {m: (str(FILES[m].relative_to(ROOT)), private_uses(tree, m, is_package(m))) for m, tree in trees.items()}
+    bad = private_violations(definitions, uses)
+    assert not bad, (f"{len(bad)} use(s) of another package's private name (make it public in its package, "
+                     f"e.g. a protocol method, or move the caller):\n  " + "\n  ".join(bad))
 
 
 # -- what importing actually loads (fresh interpreter) ---------------------------------------------------------
