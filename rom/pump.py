@@ -45,11 +45,11 @@ from pathlib import Path
 
 import numpy as np
 
+from ehdflow.config.ring import EXTRAPOLATIONS
 from ehdflow.config.units import KV, ML_PER_MIN
 from ehdflow.errors import CaseError
 from ehdflow.pump.table import PumpCurve, load_pump_table, read_table
 
-EXTRAPOLATIONS = ("none", "constant", "linear")
 RANGE_SLACK = 1e-9
 CHARACTERISTIC_CSV = "pump_characteristic.csv"
 RESPONSE_JSON = "pump_response.json"

@@ -17,6 +17,7 @@ from ehdflow.cli.options import (
     say,
     values_text,
 )
+from ehdflow.config.pump import CALIBRATION_MODES
 
 PUMP_EPILOG = """examples:
   ehdflow pump-curve cases/paper_pump_injection.toml --out out/pump
@@ -103,7 +104,7 @@ def add_pump_parsers(sub) -> None:
                        epilog=CAL_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     c.add_argument("simulated", help="an ehdflow pump_curve.csv")
     c.add_argument("--measured", required=True, help="CSV with voltage_kV, pressure_Pa, flow_rate_mL_min")
-    c.add_argument("--mode", choices=("divide", "multiply"), default="divide")
+    c.add_argument("--mode", choices=CALIBRATION_MODES, default="divide")
     c.add_argument("--against", choices=("auto", "operating", "free"), default="auto",
                    help="compare the measured flow with the operating point on the curve's [load] ('auto': "
                         "where the CSV has operating_* columns) or with the free flow Q0 (default: auto)")

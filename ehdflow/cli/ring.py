@@ -16,7 +16,7 @@ import math
 import numpy as np
 
 from ehdflow.cli.options import add_figure_option, add_quiet_option, progress_for
-from ehdflow.config.ring import check_key
+from ehdflow.config.ring import EXTRAPOLATIONS, check_key
 from ehdflow.config.units import KV
 from ehdflow.errors import CaseError
 from rom.params import PAPER_ROBOT, load_params
@@ -47,7 +47,7 @@ def _common(p, command: str):
                    help="ehdflow pump curve (pump_curve.json, its pump_curve.csv or their folder: pairs, C_p, C_q, "
                         "voltage range and Δp–Q characteristic from the file), or a plain "
                         "voltage_kV,pressure_Pa,flow_rate_mL_min CSV (pairs from pump.curve_pairs)")
-    p.add_argument("--extrapolate", default=None, choices=("none", "constant", "linear"),
+    p.add_argument("--extrapolate", default=None, choices=EXTRAPOLATIONS,
                    help="a drive outside the pump curve's voltage range: none (error, default pump.extrapolate), "
                         "constant or linear")
     p.add_argument("--pump-response", default=None, metavar="JSON",

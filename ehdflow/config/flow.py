@@ -6,13 +6,18 @@ from dataclasses import dataclass
 
 from ehdflow.config.schema import meta
 
+#: electric–flow coupling modes (``[flow] coupling``)
+COUPLINGS = ("two_way", "one_way", "picard")
+#: momentum convection schemes (``[flow] convection_scheme``; ehdflow.flow.convection)
+CONVECTION_SCHEMES = ("central", "upwind", "hybrid", "van_albada")
+
 
 @dataclass(frozen=True)
 class FlowSection:
     """Flow of the pair cell driven by the Coulomb force (used by `run` when enabled, and by pump curves)."""
 
     enabled: bool = meta(False, doc="`ehdflow run`: also solve the flow (blocked Δp₀, free Q₀, Δp(Q))")
-    coupling: str = meta("two_way", choices=("two_way", "one_way", "picard"),
+    coupling: str = meta("two_way", choices=COUPLINGS,
                          doc="two_way: monolithic Newton solve, the flow convects the charge it is driven by; "
                              "one_way: force → flow only (valid for Re_E < 0.05); picard: two-way by alternating "
                              "solves (for comparison)")
@@ -23,7 +28,7 @@ class FlowSection:
                                       lo=0.0, hi=1.0, lo_open=True)
     max_coupling: int = meta(20, "", "picard: Picard iterations", lo=1, hi=1000)
     load_points: int = meta(3, "", "loads sampled on the Δp(Q) line (≥ 2: free and blocked)", lo=2, hi=50)
-    convection_scheme: str = meta("central", choices=("central", "upwind", "hybrid", "van_albada"),
+    convection_scheme: str = meta("central", choices=CONVECTION_SCHEMES,
                                   doc="momentum convection: central (second order, unbounded at cell Reynolds "
                                       "number > 2), upwind (first order, bounded), hybrid (central below cell "
                                       "Re 2, upwind above) or van_albada (TVD, second order where smooth, "

@@ -9,6 +9,11 @@ from ehdflow.config.schema import meta
 from ehdflow.config.units import KV
 from ehdflow.errors import CaseError
 
+#: pump value from the simulated one (``[pump] factor_mode``): / C, × C, or unchanged
+FACTOR_MODES = ("divide", "multiply", "none")
+#: the factor modes a calibration can fit C_p and C_q for (``ehdflow calibrate --mode``)
+CALIBRATION_MODES = ("divide", "multiply")
+
 
 @dataclass(frozen=True)
 class PumpSection:
@@ -25,7 +30,7 @@ class PumpSection:
                                      lo_open=True)
     flow_factor_Cq: float = meta(11.0, "", "empirical flow-rate factor C_q (paper: 11)", lo=0.0, hi=1e6,
                                  lo_open=True)
-    factor_mode: str = meta("divide", choices=("divide", "multiply", "none"),
+    factor_mode: str = meta("divide", choices=FACTOR_MODES,
                             doc="pump value = simulated / C (divide: the factors amend an over-predicting "
                                 "rigid-wall simulation for wall deformation and losses), × C, or unchanged")
     grid_study: bool = meta(False, doc="also solve on two coarser grids and report Richardson extrapolation and "

@@ -6,6 +6,11 @@ from dataclasses import dataclass
 
 from ehdflow.config.schema import meta
 
+#: linear solvers of the potential solve (``[solver] linear_solver``; ehdflow.numerics.linear_solvers)
+LINEAR_SOLVERS = ("multigrid", "spsolve", "pyamg")
+#: kernel backends (``[solver] backend``; ehdflow.numerics.kernels.get_backend)
+BACKENDS = ("numba", "numpy")
+
 
 @dataclass(frozen=True)
 class CaseSection:
@@ -66,10 +71,10 @@ class GridSection:
 class SolverSection:
     """Linear and nonlinear solver controls."""
 
-    linear_solver: str = meta("multigrid", choices=("multigrid", "spsolve", "pyamg"),
+    linear_solver: str = meta("multigrid", choices=LINEAR_SOLVERS,
                               doc="multigrid-preconditioned CG (numba), scipy's direct spsolve, or pyamg "
                                   "(if installed)")
-    backend: str = meta("numba", choices=("numba", "numpy"), doc="kernel implementation")
+    backend: str = meta("numba", choices=BACKENDS, doc="kernel implementation")
     tol: float = meta(1e-10, "", "relative residual of each linear solve", lo=1e-15, hi=1e-2)
     max_iterations: int = meta(200, "", "iterations of each linear solve", lo=1, hi=100000)
     nonlinear_tol: float = meta(1e-8, "", "relative potential change that ends a nonlinear iteration",

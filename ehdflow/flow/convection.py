@@ -40,10 +40,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from ehdflow.config.flow import CONVECTION_SCHEMES as SCHEMES
 from ehdflow.errors import CaseError
 
-#: the convection schemes of the momentum equation (``[flow] convection_scheme``)
-SCHEMES = ("central", "upwind", "hybrid", "van_albada")
 #: schemes whose correction needs the jumps one node further upstream (Δ₋, Δ₊)
 WIDE = ("van_albada",)
 

@@ -32,13 +32,13 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+#: face-flux schemes of the species transport (``[charge] transport_scheme``)
+from ehdflow.config.charge import TRANSPORT_SCHEMES as SCHEMES
 from ehdflow.electric.charge.faces import build_faces
 from ehdflow.errors import ConvergenceError
 from ehdflow.numerics.diffusion import assemble_diffusion
 from ehdflow.numerics.kernels import get_backend
 
-#: face-flux schemes of the species transport (``[charge] transport_scheme``)
-SCHEMES = ("exponential_fitting", "tvd")
 #: the TVD limiter's ε in units of q_s h/d² (see ``ChargeSystem._tvd_fluxes``)
 TVD_EPSILON = 1.0
 
