@@ -39,5 +39,6 @@ def test_refined_is_nested():
 
 
 def test_bad_faces_rejected():
-    with pytest.raises(CaseError, match="grid.xf"):
+    with pytest.raises(ValueError, match="grid faces xf .*strictly increasing") as exc:
         StructuredGrid(np.array([0.0, 1.0, 0.5]), np.array([0.0, 1.0]))
+    assert not isinstance(exc.value, CaseError)   # numerics raise plain errors; the model layer names case keys

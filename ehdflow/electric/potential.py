@@ -14,12 +14,12 @@ import time
 import numpy as np
 from scipy.constants import epsilon_0
 
-from ehdflow.config.sections import SolverSection
+from ehdflow.config.sections import BACKENDS, LINEAR_SOLVERS, SolverSection
 from ehdflow.domain.geometry import ELECTRODE_NAMES
 from ehdflow.electric.fields import charge_density, electric_field, midgap_wall_field, peak_field
 from ehdflow.electric.onsager import onsager_conductivity
 from ehdflow.electric.result import ElectricResult
-from ehdflow.errors import ConvergenceError
+from ehdflow.errors import CaseError, ConvergenceError
 from ehdflow.numerics.anderson import AndersonMixer
 from ehdflow.numerics.diffusion import assemble_diffusion, dirichlet_fluxes
 from ehdflow.numerics.linear_solvers import solve_linear
@@ -30,6 +30,29 @@ def conductivity_field(law: str, Emag, sigma0: float, permittivity: float, tempe
     if law == "uniform":
         return np.full(np.shape(Emag), sigma0)
     return onsager_conductivity(Emag, sigma0, permittivity, temperature)
+
+
+def linear_solve(op, controls: SolverSection, x0=None):
+    """``solve_linear`` of ``op`` under the ``[solver]`` keys of ``controls``, its errors named by key.
+
+    The numerics raise plain errors; here an unknown solver or backend (ValueError) or a missing pyamg
+    (ImportError) becomes the CaseError of ``solver.linear_solver`` / ``solver.backend``.
+    """
+    try:
+        return solve_linear(op, controls.linear_solver, controls.backend, controls.tol, controls.max_iterations,
+                            x0=x0)
+    except ImportError:
+        if controls.linear_solver != "pyamg":
+            raise
+        raise CaseError("solver.linear_solver", "pyamg", "'multigrid' or 'spsolve'",
+                        "pyamg is not installed: pip install pyamg") from None
+    except ValueError:
+        if controls.linear_solver not in LINEAR_SOLVERS:
+            raise CaseError("solver.linear_solver", controls.linear_solver,
+                            " or ".join(repr(m) for m in LINEAR_SOLVERS)) from None
+        if controls.backend not in BACKENDS:
+            raise CaseError("solver.backend", controls.backend, " or ".join(repr(b) for b in BACKENDS)) from None
+        raise
 
 
 def solve_potential(problem, voltage: float, sigma0: float, permittivity_rel: float,
@@ -54,8 +77,7 @@ def solve_potential(problem, voltage: float, sigma0: float, permittivity_rel: fl
     mixer = AndersonMixer(depth=5)
     for _ in range(n_outer):
         op = assemble_diffusion(problem.grid, sigma, bc)
-        new, info = solve_linear(op, controls.linear_solver, controls.backend, controls.tol,
-                                 controls.max_iterations, x0=phi)
+        new, info = linear_solve(op, controls, phi)
         iters.append(info.iterations)
         resids.append(list(info.residuals))
         if law == "uniform":

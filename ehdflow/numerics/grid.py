@@ -11,8 +11,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ehdflow.errors import CaseError
-
 
 def _readonly(a) -> np.ndarray:
     a = np.ascontiguousarray(a, dtype=float)
@@ -49,8 +47,8 @@ class StructuredGrid:
         for name in ("xf", "yf"):
             f = np.asarray(getattr(self, name), dtype=float)
             if f.ndim != 1 or f.size < 2 or np.any(np.diff(f) <= 0):
-                raise CaseError(f"grid.{name}", f"{f.size} faces",
-                                "a strictly increasing 1-D array of at least 2 faces")
+                raise ValueError(f"grid faces {name} ({f.size} faces) are invalid: allowed a strictly increasing "
+                                 "1-D array of at least 2 faces")
             object.__setattr__(self, name, _readonly(f))
         xc = 0.5 * (self.xf[1:] + self.xf[:-1])
         yc = 0.5 * (self.yf[1:] + self.yf[:-1])
@@ -128,9 +126,9 @@ def graded_faces(breakpoints, refine_at, h_min: float, h_max: float, growth: flo
     bp = np.unique(np.asarray(breakpoints, dtype=float))
     pts = np.asarray(refine_at, dtype=float)
     if not (0 < h_min <= h_max):
-        raise CaseError("grid.h_min", h_min, f"0 < h_min <= h_max = {h_max}")
+        raise ValueError(f"graded faces: h_min = {h_min!r} is invalid: allowed 0 < h_min <= h_max = {h_max}")
     if not (1.0 <= growth <= 2.0):
-        raise CaseError("grid.growth", growth, "1.0 to 2.0")
+        raise ValueError(f"graded faces: growth = {growth!r} is invalid: allowed 1.0 to 2.0")
     faces = [bp[:1]]
     for a, b in zip(bp[:-1], bp[1:]):
         s = np.linspace(a, b, 2001)

@@ -3,17 +3,20 @@
 ``multigrid``: ehdflow's numba multigrid-preconditioned CG (ehdflow.numerics.multigrid);
 ``spsolve``: scipy's sparse direct solver on the same matrix (the baseline);
 ``pyamg``: Ruge–Stüben AMG + CG from pyamg, if it is installed.
-All return (x, SolveInfo) and raise ConvergenceError when not converged.
+All return (x, SolveInfo) and raise ConvergenceError when not converged. An unknown name is a
+ValueError and a missing pyamg an ImportError; the model layer (``ehdflow.electric.potential``)
+turns them into the CaseError naming ``[solver] linear_solver``.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ehdflow.errors import CaseError, ConvergenceError
+from ehdflow.config.sections import LINEAR_SOLVERS
+from ehdflow.errors import ConvergenceError
 from ehdflow.numerics.multigrid import SolveInfo, solve_pcg
 
-LINEAR_SOLVERS = ("multigrid", "spsolve", "pyamg")
+__all__ = ["LINEAR_SOLVERS", "solve_five_point", "solve_linear"]
 
 
 def solve_linear(op, method: str = "multigrid", backend: str = "numba", tol: float = 1e-10,
@@ -57,8 +60,8 @@ def solve_five_point(cx, cy, diag, b, periodic, method="multigrid", backend="num
         try:
             import pyamg
         except ImportError:
-            raise CaseError("solver.linear_solver", "pyamg", "'multigrid' or 'spsolve'",
-                            "pyamg is not installed: pip install pyamg") from None
+            raise ImportError("linear solver 'pyamg' needs pyamg, which is not installed: pip install pyamg") \
+                from None
         ml = pyamg.ruge_stuben_solver(A.tocsr())
         hist: list[float] = []
         x = ml.solve(b.ravel(), x0=None if x0 is None else x0.ravel(), tol=tol, accel="cg",
@@ -67,4 +70,4 @@ def solve_five_point(cx, cy, diag, b, periodic, method="multigrid", backend="num
         if not rel or rel[-1] > tol * 1.0001:
             raise ConvergenceError("pyamg", rel, tol, state=x.reshape(b.shape))
         return x.reshape(b.shape), SolveInfo(len(rel) - 1, tuple(rel), True, "pyamg")
-    raise CaseError("solver.linear_solver", method, " or ".join(repr(m) for m in LINEAR_SOLVERS))
+    raise ValueError(f"unknown linear solver {method!r}: allowed {' or '.join(repr(m) for m in LINEAR_SOLVERS)}")

@@ -21,7 +21,9 @@ from __future__ import annotations
 
 from types import ModuleType
 
-BACKENDS = ("numba", "numpy")
+from ehdflow.config.sections import BACKENDS
+
+__all__ = ["BACKENDS", "FAMILIES", "get_backend"]
 #: kernel family -> (numba module, NumPy reference module), by module name
 FAMILIES = {"stencil": ("stencil", "reference"), "charge": ("charge_transport", "charge_reference"),
             "charge_tvd": ("charge_tvd", "charge_tvd_reference")}
@@ -30,13 +32,11 @@ FAMILIES = {"stencil": ("stencil", "reference"), "charge": ("charge_transport", 
 def get_backend(name: str = "numba", family: str = "stencil") -> ModuleType:
     """The kernel module of ``family`` ("stencil": 5-point operator; "charge": Scharfetter-Gummel charge
     transport; "charge_tvd": limited second-order charge transport) for
-    backend ``name`` ("numba" or its NumPy twin "numpy"). Any other name is a CaseError, never a silent
-    fallback."""
+    backend ``name`` ("numba" or its NumPy twin "numpy"). Any other name is a ValueError naming it and
+    ``BACKENDS``, never a silent fallback (the model layer names the case key, ``[solver] backend``)."""
     import importlib
 
     if name not in BACKENDS:
-        from ehdflow.errors import CaseError
-
-        raise CaseError("solver.backend", name, " or ".join(repr(b) for b in BACKENDS))
+        raise ValueError(f"unknown kernel backend {name!r}: allowed {' or '.join(repr(b) for b in BACKENDS)}")
     fast, reference = FAMILIES[family]
     return importlib.import_module(f"ehdflow.numerics.kernels.{fast if name == 'numba' else reference}")
