@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ehdflow.config.units import KV
 from ehdflow.coupled.newton import CoupledInfo
 from ehdflow.coupled.transient import AdaptiveBDF2, TimeHistory
 from ehdflow.errors import ConvergenceError
@@ -90,7 +91,7 @@ def switch_on(pair, branch: str, voltage: float, t_end: float | None = None, rto
     for k in range(1, n_win + 1):
         run.advance(k * t_end / n_win, observe, hist)
         if log:
-            log(f"    switch-on {branch} {voltage / 1e3:.4g} kV: t = {hist.times[-1]:.3g} s, {len(hist.times)} steps, "
+            log(f"    switch-on {branch} {voltage / KV:.4g} kV: t = {hist.times[-1]:.3g} s, {len(hist.times)} steps, "
                 f"observed {hist.values[-1]:.5g}")
     x_end = run.x
     scales = sysm.unknown_scales(voltage, x_end)

@@ -42,6 +42,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ehdflow.config.units import KV
+
 LAW = ("first-order lag with dead time: dp(t) = p_start for t <= t_d, "
        "p_end + (p_start - p_end) exp(-(t - t_d)/tau) after")
 
@@ -142,7 +144,7 @@ def step_response(case, voltage: float, steps_per_transit: int = 20, on_transit_
     p_rest = 0.0
     _, _, on = bdf2(sysm, voltage, x_rest, dt, int(round(on_transit_times * steps_per_transit)), obs)
     if log:
-        log(f"    {voltage / 1e3:g} kV: step on, {len(on.times)} steps in {on.wall_time:.1f} s")
+        log(f"    {voltage / KV:g} kV: step on, {len(on.times)} steps in {on.wall_time:.1f} s")
     x_ss, _ = pair.steady("blocked", voltage)
     sysm = pair.system
     sysm.set_closure("flow", 0.0)
@@ -153,10 +155,10 @@ def step_response(case, voltage: float, steps_per_transit: int = 20, on_transit_
     x, _, off = bdf2(off_sys, 0.0, x_ss, dt / 10, fine_steps, obs)
     x, _, off = bdf2(off_sys, 0.0, x, dt, int(round(off_transit_times * steps_per_transit)), obs, history=off)
     if log:
-        log(f"    {voltage / 1e3:g} kV: step off, {len(off.times)} steps in {off.wall_time:.1f} s")
+        log(f"    {voltage / KV:g} kV: step off, {len(off.times)} steps in {off.wall_time:.1f} s")
     fit_on = fit_step(on.times, on.values, p_rest)
     fit_off = fit_step(off.times, off.values, p_ss)
-    return {"voltage_kV": voltage / 1e3, "tau_on_s": fit_on.tau_s, "delay_on_s": fit_on.delay_s,
+    return {"voltage_kV": voltage / KV, "tau_on_s": fit_on.tau_s, "delay_on_s": fit_on.delay_s,
             "tau_off_s": fit_off.tau_s if fit_off.resolved else 0.0,
             "delay_off_s": fit_off.delay_s if fit_off.resolved else 0.0,
             "steady_pressure_per_pair_Pa": p_ss, "transit_time_s": tt, "time_step_s": dt,
@@ -171,7 +173,6 @@ def pump_response(case_path, voltages_kV, out, overrides=(), log=None, **kw) -> 
     """Step responses at ``voltages_kV`` of the case ``case_path`` (with ``overrides``); writes
     ``out/pump_response.json`` and ``out/pump_response.csv`` and returns the JSON's content."""
     from ehdflow.config.case import load_case
-    from ehdflow.config.units import KV
     from ehdflow.io.atomic import write_json_atomic, write_text_atomic
     from ehdflow.io.metadata import with_metadata
     from ehdflow.io.tables import rows_csv_text
