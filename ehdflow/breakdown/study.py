@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from ehdflow._version import __version__
 from ehdflow.breakdown.criterion import DEFAULT_MARGIN, BreakdownModel, breakdown_separation, check_margin, verdict
 from ehdflow.breakdown.peak import DEFAULT_LEVELS, peak_field_study
-from ehdflow.config.ranges import inclusive_range
+from ehdflow.config.ranges import value_list
 from ehdflow.config.units import KV, MM
 from ehdflow.errors import CaseError
 from ehdflow.pump.table import eq8_curve
@@ -43,20 +43,9 @@ COLUMNS = {
 
 
 def parse_voltages(spec) -> tuple[float, ...]:
-    """'1:11:1' (first:last:step, last included) or '6,8,10' [kV] → voltages in V."""
-    text = str(spec).strip()
-    allowed = "FIRST:LAST:STEP (kV, LAST included) or a comma list, all > 0, e.g. 1:11:1 or 6,8,10"
-    try:
-        if ":" in text:
-            a, b, s = (float(x) for x in text.split(":"))
-            vals = inclusive_range(a, b, s, "--voltages-kV")
-        else:
-            vals = tuple(float(x) for x in text.split(",") if x.strip())
-    except ValueError:
-        raise CaseError("--voltages-kV", spec, allowed) from None
-    if not vals or any(not (math.isfinite(v) and v > 0) for v in vals) or len(vals) > 10000:
-        raise CaseError("--voltages-kV", spec, allowed)
-    return tuple(v * KV for v in vals)
+    """``--voltages-kV`` [kV] → voltages in V: the one list grammar (``ehdflow.config.ranges.VALUES_FORM``),
+    e.g. '1:11:1' (first:last:step, last included), '6,8,10', '1 2' or a list of such words."""
+    return tuple(v * KV for v in value_list("--voltages-kV", spec, "kV"))
 
 
 @dataclass(frozen=True)

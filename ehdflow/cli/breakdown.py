@@ -11,7 +11,15 @@ from __future__ import annotations
 import argparse
 import time
 
-from ehdflow.cli.options import add_figure_option, add_quiet_option, add_set_option, progress_for, say
+from ehdflow.cli.options import (
+    add_figure_option,
+    add_quiet_option,
+    add_set_option,
+    add_values_option,
+    parse_values,
+    progress_for,
+    say,
+)
 
 EXAMPLE = """example:
   ehdflow breakdown cases/paper_pump_ohmic.toml --gaps-mm 0.3,0.6,0.9,1.2 \\
@@ -26,18 +34,11 @@ EXAMPLE = """example:
 """
 
 
-def _gaps(text):
-    """``--gaps-mm`` '0.3,0.6' → gaps in m."""
+def _gaps(words):
+    """``--gaps-mm`` '0.3,0.6' (any form of ``parse_values``) → gaps in m."""
     from ehdflow.config.units import MM
-    from ehdflow.errors import CaseError
 
-    try:
-        vals = [float(x) for x in text.split(",") if x.strip()]
-    except ValueError:
-        raise CaseError("--gaps-mm", text, "a comma list of gaps > 0 mm, e.g. 0.3,0.6,0.9,1.2") from None
-    if not vals or any(not v > 0 for v in vals):
-        raise CaseError("--gaps-mm", text, "a comma list of gaps > 0 mm, e.g. 0.3,0.6,0.9,1.2")
-    return [v * MM for v in vals]
+    return [v * MM for v in parse_values("--gaps-mm", words, "mm")]
 
 
 def _target(value):
@@ -53,11 +54,11 @@ def _target(value):
 
 
 def _breakdown(ns) -> int:
-    from ehdflow.breakdown.study import parse_voltages
+    from ehdflow.config.units import KV
     from ehdflow.jobs.breakdown import breakdown_report
 
     t0 = time.perf_counter()
-    voltages = parse_voltages(ns.voltages_kV)  # [V]
+    voltages = tuple(v * KV for v in parse_values("--voltages-kV", ns.voltages_kV, "kV"))  # [V]
     study = breakdown_report(ns.cases, ns.out, voltages, _target(ns.target_kV), ns.margin,
                              gaps=_gaps(ns.gaps_mm) if ns.gaps_mm else None, overrides=ns.set or (),
                              data_file=ns.data, calibration_case=ns.calibration_case, criterion=ns.criterion,
@@ -83,10 +84,8 @@ def add_breakdown_parser(subparsers):
         epilog=EXAMPLE, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("cases", nargs="+", metavar="CASES", help="case TOML files")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory")
-    p.add_argument("--voltages-kV", default="1:11:1", metavar="SPEC",
-                   help="FIRST:LAST:STEP in kV, LAST included, or a comma list (default 1:11:1)")
-    p.add_argument("--gaps-mm", default=None, metavar="LIST",
-                   help="repeat every case at these gaps, e.g. 0.3,0.6,0.9,1.2")
+    add_values_option(p, "--voltages-kV", "kV", "voltages (default 1:11:1)", default=["1:11:1"])
+    add_values_option(p, "--gaps-mm", "mm", "repeat every case at these gaps", default=None)
     p.add_argument("--data", default=None, metavar="CSV",
                    help="breakdown observations gap_mm,breakdown_voltage_kV,censored[,uncertainty_kV] "
                         "(default: the paper's Fig. 6)")

@@ -1,5 +1,5 @@
-"""Options shared by several commands: ``--set``, ``--vary``, ``--workers``, ``--scheduler``, ``--quiet`` and
-``--figure-format``.
+"""Options shared by several commands: ``--set``, ``--vary``, ``--workers``, ``--scheduler``, ``--quiet``,
+``--figure-format``, and the lists of numbers (``--voltages-kV``, ``--gaps-mm``) in one grammar.
 
 ``--quiet`` has one meaning on every command: no progress lines and no informational output; warnings and
 errors are still printed (to stderr), and every file is written as without it.
@@ -19,6 +19,33 @@ def workers_count(text: str) -> int:
     if n < 0:
         raise argparse.ArgumentTypeError(f"--workers {n}: expected an integer >= 0")
     return n
+
+
+def parse_values(option: str, words, unit: str = "", positive: bool = True) -> tuple[float, ...]:
+    """The numbers of a list option (``--voltages-kV 1 2``, ``1,2``, ``1:11:1``, mixed: ``1:5:1,8 10``), in
+    the option's unit; a CaseError naming the option, the value and the allowed form otherwise.
+
+    Every list option of the command line goes through this one parser (``ehdflow.config.ranges.value_list``,
+    the grammar the library's ``breakdown.study.parse_voltages`` uses too); declare it with
+    ``add_values_option``.
+    """
+    from ehdflow.config.ranges import VALUES_FORM, value_list
+
+    words = [words] if isinstance(words, str) else list(words)
+    for word in words:   # nargs="+" also takes the positional arguments that follow the option
+        if word.endswith((".toml", ".csv", ".json")) or "/" in word:
+            from ehdflow.errors import CaseError
+
+            raise CaseError(option, word, f"numbers in {unit}: {VALUES_FORM}",
+                            f"put the files before {option}, or end its list with --")
+    return value_list(option, words, unit, positive)
+
+
+def add_values_option(p: argparse.ArgumentParser, option: str, unit: str, what: str, **kwargs) -> None:
+    """A list option in the one grammar of ``parse_values`` (``nargs="+"``; parse the words after argparse)."""
+    from ehdflow.config.ranges import VALUES_FORM
+
+    p.add_argument(option, nargs="+", metavar="V", help=f"{what} [{unit}]: {VALUES_FORM}", **kwargs)
 
 
 def add_set_option(p: argparse.ArgumentParser, what: str = "override a case key") -> None:

@@ -12,7 +12,9 @@ from ehdflow.cli.options import (
     add_figure_option,
     add_quiet_option,
     add_set_option,
+    add_values_option,
     add_vary_option,
+    parse_values,
     poly_text,
     say,
     values_text,
@@ -137,7 +139,8 @@ def _cmd_switch_on(args) -> int:
     from ehdflow.jobs.switch_on import switch_on_study
 
     out = say(args)
-    d = switch_on_study(args.case, args.voltages_kV, args.out, tuple(args.branches), args.set or (),
+    voltages_kV = parse_values("--voltages-kV", args.voltages_kV, "kV")
+    d = switch_on_study(args.case, voltages_kV, args.out, tuple(args.branches), args.set or (),
                         log=None if args.quiet else print, allow_breakdown=args.allow_breakdown)
     for r in d["rows"]:
         verdict = ("the continued state" if r["same_state"] else
@@ -153,7 +156,7 @@ def add_switch_on_parser(sub) -> None:
     p = sub.add_parser("switch-on", help="switch the pair cell on from rest and compare with the continued state",
                        epilog=SWITCH_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("case", help="case TOML file")
-    p.add_argument("--voltages-kV", type=float, nargs="+", required=True, help="voltages [kV]")
+    add_values_option(p, "--voltages-kV", "kV", "voltages", required=True)
     p.add_argument("--branches", nargs="+", choices=("free", "blocked"), default=["free", "blocked"],
                    help="closures to switch on (default: free blocked)")
     p.add_argument("--out", required=True, help="output directory")

@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from ehdflow.cli.options import add_figure_option, add_quiet_option, progress_for
+from ehdflow.cli.options import add_figure_option, add_quiet_option, add_values_option, parse_values, progress_for
 from ehdflow.config.ring import EXTRAPOLATIONS, check_key
 from ehdflow.config.units import KV
 from ehdflow.errors import CaseError
@@ -204,7 +204,7 @@ def _count_samples(value) -> int:
 def _pump_response(ns) -> int:
     from ehdflow.jobs.pump_response import pump_response
 
-    volts = [float(v) for v in ns.voltages_kV]
+    volts = list(parse_values("--voltages-kV", ns.voltages_kV, "kV"))
     d = pump_response(ns.case, volts, ns.out, ns.set or (), log=None if ns.quiet else print,
                       steps_per_transit=ns.steps_per_transit, on_transit_times=ns.on_transit_times,
                       off_transit_times=ns.off_transit_times)
@@ -223,7 +223,7 @@ def add_pump_response_parser(sub, fmt):
                                    "pump_response.json for the ring (docs/ring_model.md).",
                        epilog=EXAMPLES["pump-response"], formatter_class=fmt)
     p.add_argument("case", help="EHD case file of the pump (the one its pump curve was computed from)")
-    p.add_argument("--voltages-kV", type=float, nargs="+", required=True, help="voltages of the step [kV]")
+    add_values_option(p, "--voltages-kV", "kV", "voltages of the step", required=True)
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="case override (repeatable)")
     p.add_argument("--steps-per-transit", type=int, default=20, help="BDF2 steps per ion transit time")
     p.add_argument("--on-transit-times", type=float, default=10.0, help="length of the step-on run")

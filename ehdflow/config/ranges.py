@@ -7,6 +7,7 @@ every help text says, whether or not the step lands on it.
 from __future__ import annotations
 
 import math
+import re
 
 from ehdflow.errors import CaseError
 
@@ -30,4 +31,47 @@ def inclusive_range(first: float, last: float, step: float, key: str = "range", 
     values = [round(first + i * step, digits) for i in range(n)]
     if values[-1] < last - 1e-9 * step:
         values.append(round(last, digits))
+    return tuple(values)
+
+
+#: the one grammar of a list of numbers on the command line (``--voltages-kV``, ``--gaps-mm``, …)
+VALUES_FORM = ("space-separated numbers, comma lists or FIRST:LAST:STEP ranges (LAST included), mixed freely, "
+               "e.g. 1 2, 6,8,10, 1:11:1 or 1:5:1,8 10")
+
+
+def value_list(key: str, words, unit: str = "", positive: bool = True, max_count: int = 10000) -> tuple[float, ...]:
+    """The numbers of ``words`` (a string or a sequence of strings) in the one list grammar ``VALUES_FORM``.
+
+    Each word is split at commas and white space; each item is a number or FIRST:LAST:STEP (``inclusive_range``, LAST
+    included); empty items are skipped and the order is kept. Every value must be finite (and > 0 with
+    ``positive``), at least one and at most ``max_count`` in all; otherwise a CaseError naming ``key``, the
+    offending value and the allowed form.
+    """
+    words = [words] if isinstance(words, str) else list(words)
+    what = "numbers" + (f" in {unit}" if unit else "") + (" > 0" if positive else "")
+    allowed = f"{what}: {VALUES_FORM}"
+    values: list[float] = []
+    for word in words:
+        for item in re.split(r"[,\s]+", str(word)):
+            item = item.strip()
+            if not item:
+                continue
+            try:
+                if ":" in item:
+                    first, last, step = (float(x) for x in item.split(":"))
+                    part = inclusive_range(first, last, step, key, max_count)
+                else:
+                    part = (float(item),)
+            except ValueError as exc:
+                if isinstance(exc, CaseError):
+                    raise
+                raise CaseError(key, item, allowed) from None
+            bad = [v for v in part if not math.isfinite(v) or (positive and not v > 0)]
+            if bad:
+                raise CaseError(key, item, allowed)
+            values += part
+            if len(values) > max_count:
+                raise CaseError(key, " ".join(map(str, words)), allowed, f"more than {max_count} values")
+    if not values:
+        raise CaseError(key, " ".join(map(str, words)), allowed)
     return tuple(values)
