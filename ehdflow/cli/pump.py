@@ -12,11 +12,14 @@ from ehdflow.cli.options import (
     add_figure_option,
     add_quiet_option,
     add_set_option,
+    add_values_option,
     add_vary_option,
+    parse_values,
     poly_text,
     say,
     values_text,
 )
+from ehdflow.config.pump import CALIBRATION_MODES
 
 PUMP_EPILOG = """examples:
   ehdflow pump-curve cases/paper_pump_injection.toml --out out/pump
@@ -103,7 +106,7 @@ def add_pump_parsers(sub) -> None:
                        epilog=CAL_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     c.add_argument("simulated", help="an ehdflow pump_curve.csv")
     c.add_argument("--measured", required=True, help="CSV with voltage_kV, pressure_Pa, flow_rate_mL_min")
-    c.add_argument("--mode", choices=("divide", "multiply"), default="divide")
+    c.add_argument("--mode", choices=CALIBRATION_MODES, default="divide")
     c.add_argument("--against", choices=("auto", "operating", "free"), default="auto",
                    help="compare the measured flow with the operating point on the curve's [load] ('auto': "
                         "where the CSV has operating_* columns) or with the free flow Q0 (default: auto)")
@@ -136,7 +139,8 @@ def _cmd_switch_on(args) -> int:
     from ehdflow.jobs.switch_on import switch_on_study
 
     out = say(args)
-    d = switch_on_study(args.case, args.voltages_kV, args.out, tuple(args.branches), args.set or (),
+    voltages_kV = parse_values("--voltages-kV", args.voltages_kV, "kV")
+    d = switch_on_study(args.case, voltages_kV, args.out, tuple(args.branches), args.set or (),
                         log=None if args.quiet else print, allow_breakdown=args.allow_breakdown)
     for r in d["rows"]:
         verdict = ("the continued state" if r["same_state"] else
@@ -152,7 +156,7 @@ def add_switch_on_parser(sub) -> None:
     p = sub.add_parser("switch-on", help="switch the pair cell on from rest and compare with the continued state",
                        epilog=SWITCH_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("case", help="case TOML file")
-    p.add_argument("--voltages-kV", type=float, nargs="+", required=True, help="voltages [kV]")
+    add_values_option(p, "--voltages-kV", "kV", "voltages", required=True)
     p.add_argument("--branches", nargs="+", choices=("free", "blocked"), default=["free", "blocked"],
                    help="closures to switch on (default: free blocked)")
     p.add_argument("--out", required=True, help="output directory")

@@ -30,14 +30,14 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
+#: face-flux schemes of the species transport (``[charge] transport_scheme``)
+from ehdflow.config.charge import TRANSPORT_SCHEMES as SCHEMES
 from ehdflow.electric.charge.faces import build_faces
 from ehdflow.numerics.diffusion import assemble_diffusion
 from ehdflow.numerics.kernels import get_backend
 from ehdflow.numerics.solvers.newton import newton_plain, newton_pseudo_transient
 from ehdflow.numerics.solvers.sparse import lu
 
-#: face-flux schemes of the species transport (``[charge] transport_scheme``)
-SCHEMES = ("exponential_fitting", "tvd")
 #: the TVD limiter's ε in units of q_s h/d² (see ``ChargeSystem._tvd_fluxes``)
 TVD_EPSILON = 1.0
 
