@@ -247,9 +247,9 @@ class SweepResult:
 def _vary_text(key: str, values) -> str:
     if isinstance(values, str):
         return f"{key}={values}"
-    from ehdflow.jobs.sweep_cases import _toml_value
+    from ehdflow.jobs.sweep_cases import toml_value
 
-    return f"{key}=" + ",".join(_toml_value(v) for v in values)
+    return f"{key}=" + ",".join(toml_value(v) for v in values)
 
 
 def parametric_sweep(cases, vary: dict, out=None, overrides=(), workers: int = 0, scheduler=None,

@@ -88,7 +88,7 @@ def vary_points(varies) -> list[dict]:
     return points
 
 
-def _toml_value(v) -> str:
+def toml_value(v) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, str):
@@ -98,7 +98,7 @@ def _toml_value(v) -> str:
 
 def point_overrides(point: dict) -> list[str]:
     """``--set`` texts of one point of the product."""
-    return [f"{k}={_toml_value(v)}" for k, v in point.items()]
+    return [f"{k}={toml_value(v)}" for k, v in point.items()]
 
 
 def point_label(point: dict) -> str:
