@@ -32,13 +32,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ehdflow.config.units import KV
 from ehdflow.coupled.energy import averaged_power_balance, power_balance
 from ehdflow.coupled.system import CoupledSystem
 from ehdflow.domain.problem import per_pair
 from ehdflow.errors import ConvergenceError
 from ehdflow.numerics.solvers.bdf import time_average
 from ehdflow.numerics.solvers.continuation import geometric_ramp, parameter_tangent, secant
-from ehdflow.numerics.solvers.eigen import leading_eigenvalues, oscillation_Hz
+from ehdflow.numerics.solvers.eigen import Stability, leading_eigenvalues, oscillation_Hz
 from ehdflow.numerics.solvers.newton import NewtonInfo, newton_steady, scaled_norm
 from ehdflow.numerics.solvers.sparse import ReusedFactorisation
 
@@ -411,6 +412,17 @@ class CoupledPair:
             return lambda x: sysm.flow_rate(x)
         return lambda x: -float(x[sysm.ig]) * L
 
+    def stability(self, branch, voltage, x) -> Stability:
+        """The leading eigenvalues of the steady state ``x`` of ``branch`` at ``voltage`` [V]: the
+        searches about the shifts ``STABILITY_SHIFTS`` (in units of 1/t_transit) on the equilibrated
+        Jacobian (``numerics.solvers.eigen.leading_eigenvalues``)."""
+        sysm = self.system_at(voltage)
+        sysm.set_closure(*self.closure(branch, voltage))
+        _, J = sysm.evaluate(x, voltage)
+        tt = sysm.time_scale(voltage)
+        return leading_eigenvalues(J, sysm.mass(), shifts=tuple(s / tt for s in STABILITY_SHIFTS), solver="superlu",
+                                   row_scale=1.0 / sysm.scales(voltage), col_scale=sysm.unknown_scales(voltage, x))
+
     def solve_state(self, branch, voltage) -> CoupledState:
         L = self.problem.pair_length
         notes = []
@@ -418,13 +430,13 @@ class CoupledPair:
             x, info = self.steady(branch, voltage)
             steady_ok = True
             if info.round_off_limited:
-                notes.append(f"{branch} state at {voltage / 1e3:.4g} kV: Newton stopped at its round-off floor, "
+                notes.append(f"{branch} state at {voltage / KV:.4g} kV: Newton stopped at its round-off floor, "
                              f"scaled residual {info.residuals[-1]:.2e} above the tolerance {self.tol:.1e}")
         except ConvergenceError as exc:
             if not self.average:
                 raise
             info, steady_ok = NewtonInfo(residuals=list(exc.history)), False
-            notes.append(f"no steady {branch} state found at {voltage / 1e3:.4g} kV (Newton did not converge); "
+            notes.append(f"no steady {branch} state found at {voltage / KV:.4g} kV (Newton did not converge); "
                          "time-averaged from the last converged state")
             # integrate in time from a sane state: this branch's last solution (scaled), else its neighbour in Q,
             # else the cold start
@@ -436,15 +448,11 @@ class CoupledPair:
         sysm.set_closure(*self.closure(branch, voltage))
         growth, freq, modes, fastest = float("nan"), 0.0, None, 0.0
         if self.check_stability and steady_ok:
-            _, J = sysm.evaluate(x, voltage)
-            tt = sysm.charge.transit_time(voltage)
-            st = leading_eigenvalues(J, sysm.mass(), shifts=tuple(s / tt for s in STABILITY_SHIFTS),
-                                     solver="superlu", row_scale=1.0 / sysm.scales(voltage),
-                                     col_scale=sysm.unknown_scales(voltage, x))
+            st = self.stability(branch, voltage, x)
             growth, freq, modes = st.growth_rate, st.frequency_Hz, st.growing_modes()
             fastest = max((oscillation_Hz(s) for s in st.eigenvalues if s.real > 0), default=0.0)
             if self.log:
-                self.log(f"    {branch} {voltage / 1e3:.4g} kV: leading eigenvalues "
+                self.log(f"    {branch} {voltage / KV:.4g} kV: leading eigenvalues "
                          f"{np.round(st.eigenvalues[:3], 3)} 1/s")
         unstable = steady_ok and self.check_stability and growth > 0
         state = "steady_stable" if steady_ok and not unstable else "steady_unstable"
@@ -487,7 +495,7 @@ class CoupledPair:
             window = max(window, min(1.0 / growth, 40.0 * tt))
         dt = min(period / 25.0, tt / 4.0)           # the first step; then from the local error, ≤ period/24
         unit = "Q [m²/s]" if branch == "free" else "Δp per pair [Pa]"
-        log = (lambda m: self.log(f"    {branch} {voltage / 1e3:.4g} kV, time average of {unit}: {m.strip()}")) \
+        log = (lambda m: self.log(f"    {branch} {voltage / KV:.4g} kV, time average of {unit}: {m.strip()}")) \
             if self.log else None
         avg, xe, _ = time_average(sysm, voltage, x0, self.observe(branch), dt, window, rel_ci=self.rel_ci,
                                   solver="superlu", log=log, extras=lambda y: power_balance(sysm, y, voltage),

@@ -278,6 +278,9 @@ class CoupledSystem:
         """``project_closure``: a start projected onto the closure constraint."""
         return self.project_closure(x)
 
+    #: what to try when a time step fails (the solver's ``ConvergenceError`` hint)
+    time_step_hint = "a finer grid ([grid] h_min_mm, h_max_mm), or a lower voltage"
+
     @staticmethod
     def parameter_label(voltage) -> str:
         return f"{voltage / KV:.4g} kV"

@@ -14,6 +14,8 @@ A model that convects its charge can be coupled two-way to the flow
   ``evaluate(x, voltage, un, velocity_jacobian=True)``, ``n``, ``ne``,
   ``nvar``, species and scales), configured for ``voltage`` [V]; the
   coupled solver adds the flow to it;
+- ``cold(system, voltage)``: the cold start of that system (the Laplace
+  potential, no charge);
 - ``result(problem, case, voltage, system, x, un, diagnostics)``: the
   ``ElectricResult`` of a state ``x`` of that system under the face-normal
   velocity ``un`` [m/s].
@@ -29,7 +31,7 @@ import inspect
 #: methods every charge model implements
 CHARGE_MODEL_METHODS = ("solve",)
 #: methods a two-way (charge-convecting) model implements besides
-TWO_WAY_METHODS = ("system", "result")
+TWO_WAY_METHODS = ("system", "cold", "result")
 
 
 def check_model(cls) -> list[str]:

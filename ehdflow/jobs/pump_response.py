@@ -1,7 +1,7 @@
 """The pump's dynamic response from a transient solve of the blocked pair cell, for the ring model.
 
 At each voltage V two BDF2 runs of the monolithic coupled system
-(``ehdflow.numerics.solvers.bdf.bdf2``, closure Q = 0 at every instant, the
+(``ehdflow.coupled.step_response``, closure Q = 0 at every instant, the
 blocked state of ``ehdflow.coupled.pair``) give the pressure rise per pair
 Δp(t) = −G(t) L:
 
@@ -106,57 +106,16 @@ def fit_step(t, p, p_start: float) -> StepFit:
                    float(np.max(np.abs(dev)) / amp), int(t.size), bool(tau >= t[0]))
 
 
-class _FixedScales:
-    """The coupled system with the residual and unknown scales of another voltage (the off run at 0 V)."""
-
-    def __init__(self, system, voltage: float):
-        self._system, self._voltage = system, voltage
-
-    def __getattr__(self, name):
-        return getattr(self._system, name)
-
-    def scales(self, voltage):
-        return self._system.scales(self._voltage)
-
-    def unknown_scales(self, voltage, x):
-        return self._system.unknown_scales(self._voltage, x)
-
-
 def step_response(case, voltage: float, steps_per_transit: int = 20, on_transit_times: float = 10.0,
                   off_transit_times: float = 5.0, fine_steps: int = 20, log=None) -> dict:
-    """The on and off runs of the blocked pair cell of ``case`` at ``voltage`` [V] and their fits (a dict)."""
-    from ehdflow.coupled.pair import CoupledPair
-    from ehdflow.domain.problem import build_problem
-    from ehdflow.electric.registry import get_model
-    from ehdflow.numerics.solvers.bdf import bdf2
+    """The on and off runs of the blocked pair cell of ``case`` at ``voltage`` [V]
+    (``ehdflow.coupled.step_response``) and their fits (a dict)."""
+    from ehdflow.coupled.step_response import step_runs
 
     t0 = time.perf_counter()
-    problem = build_problem(case, 0)
-    model = get_model(case.electric.model)
-    pair = CoupledPair(problem, case, model)
-    sysm = pair.system_at(voltage)
-    sysm.set_closure("flow", 0.0)
-    tt = sysm.charge.transit_time(voltage)
-    dt = tt / steps_per_transit
-    obs = pair.observe("blocked")        # Δp per pair = −G × the pair length
-
-    x_rest = sysm.pack(model.cold(sysm.charge, voltage))
-    p_rest = 0.0
-    _, _, on = bdf2(sysm, voltage, x_rest, dt, int(round(on_transit_times * steps_per_transit)), obs)
-    if log:
-        log(f"    {voltage / KV:g} kV: step on, {len(on.times)} steps in {on.wall_time:.1f} s")
-    x_ss, _ = pair.steady("blocked", voltage)
-    sysm = pair.system
-    sysm.set_closure("flow", 0.0)
-    p_ss = obs(x_ss)
-    off_base = pair.system_at(0.0)   # the charge system at 0 V (no injection); same unknowns
-    off_base.set_closure("flow", 0.0)
-    off_sys = _FixedScales(off_base, voltage)
-    x, _, off = bdf2(off_sys, 0.0, x_ss, dt / 10, fine_steps, obs)
-    x, _, off = bdf2(off_sys, 0.0, x, dt, int(round(off_transit_times * steps_per_transit)), obs, history=off)
-    if log:
-        log(f"    {voltage / KV:g} kV: step off, {len(off.times)} steps in {off.wall_time:.1f} s")
-    fit_on = fit_step(on.times, on.values, p_rest)
+    runs = step_runs(case, voltage, steps_per_transit, on_transit_times, off_transit_times, fine_steps, log=log)
+    on, off, p_ss, tt, dt = runs.on, runs.off, runs.steady_pressure_Pa, runs.transit_time_s, runs.time_step_s
+    fit_on = fit_step(on.times, on.values, runs.rest_pressure_Pa)
     fit_off = fit_step(off.times, off.values, p_ss)
     return {"voltage_kV": voltage / KV, "tau_on_s": fit_on.tau_s, "delay_on_s": fit_on.delay_s,
             "tau_off_s": fit_off.tau_s if fit_off.resolved else 0.0,

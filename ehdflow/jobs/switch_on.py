@@ -153,15 +153,7 @@ def _write(out, rows, hist_rows, config, case):
 
 def _stability(pair, branch, voltage, x):
     """(growth rate [1/s], frequency [Hz]) of the leading mode of the steady state ``x`` (the curve's search)."""
-    from ehdflow.coupled.pair import STABILITY_SHIFTS
-    from ehdflow.numerics.solvers.eigen import leading_eigenvalues
-
-    sysm = pair.system_at(voltage)
-    sysm.set_closure(*pair.closure(branch, voltage))
-    _, J = sysm.evaluate(x, voltage)
-    tt = sysm.charge.transit_time(voltage)
-    st = leading_eigenvalues(J, sysm.mass(), shifts=tuple(s / tt for s in STABILITY_SHIFTS), solver="superlu",
-                             row_scale=1.0 / sysm.scales(voltage), col_scale=sysm.unknown_scales(voltage, x))
+    st = pair.stability(branch, voltage, x)
     return st.growth_rate, st.frequency_Hz
 
 

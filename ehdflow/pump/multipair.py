@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ehdflow.config.units import KV
 from ehdflow.domain.problem import build_problem
 from ehdflow.pump.pair import pair_pump_point
 
@@ -74,7 +75,7 @@ class PairCellComparison:
     def report(self) -> str:
         """Plain-text table: quantity, one-pair value, N-pair value, relative difference."""
         n = self.pairs_per_cell
-        lines = [f"one-pair cell vs {n}-pair cell at {self.voltage / 1e3:.4g} kV (per pair, per unit depth)",
+        lines = [f"one-pair cell vs {n}-pair cell at {self.voltage / KV:.4g} kV (per pair, per unit depth)",
                  f"{'quantity':<28} {'1 pair':>14} {f'{n} pairs':>14} {'rel. diff':>10}"]
         for k, d in self.differences.items():
             lines.append(f"{k:<28} {self.one_pair[k]:>14.6e} {self.n_pairs[k]:>14.6e} {d:>10.2e}")

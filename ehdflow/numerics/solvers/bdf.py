@@ -32,7 +32,7 @@ import scipy.sparse as sp
 from scipy import stats
 
 from ehdflow.errors import ConvergenceError
-from ehdflow.numerics.solvers.newton import scaled_norm
+from ehdflow.numerics.solvers.newton import parameter_label, scaled_norm
 from ehdflow.numerics.solvers.sparse import ReusedFactorisation
 
 
@@ -104,9 +104,9 @@ def bdf2(system, voltage, x0, dt, n_steps, observe, x_prev=None, tol=1e-8, max_i
                                 solver=solver, depth=depth + 1, linear=lin)
             else:
                 raise ConvergenceError(f"BDF2 step {step} (t = {t_start + step * dt:.4g} s) at "
-                                       f"{voltage / 1e3:.4g} kV, after halving the time step six times",
+                                       f"{parameter_label(system, voltage)}, after halving the time step six times",
                                        [r], tol, state=x,
-                                       hint="a finer grid ([grid] h_min_mm, h_max_mm), or a lower voltage")
+                                       hint=getattr(system, "time_step_hint", None))
         x_old, x = x, xn
         hist.times.append(t_start + step * dt)
         hist.values.append(float(observe(x)))
@@ -210,9 +210,10 @@ class AdaptiveBDF2:
                 if h < proposal:               # a step cut short to land on t_end: keep the step it was cut from
                     self.dt = max(self.dt, proposal)
             return self.t, x, it
-        raise ConvergenceError(f"BDF2 at t = {self.t:.4g} s, {self.voltage / 1e3:.4g} kV: 40 step attempts "
-                               f"rejected (last step {h:.3g} s)", [r], self.tol, state=self.x,
-                               hint="a finer grid ([grid] h_min_mm, h_max_mm), or a lower voltage")
+        at = parameter_label(self.system, self.voltage)
+        raise ConvergenceError(f"BDF2 at t = {self.t:.4g} s, {at}: 40 step attempts rejected (last step {h:.3g} s)",
+                               [r], self.tol, state=self.x,
+                               hint=getattr(self.system, "time_step_hint", None))
 
     def advance(self, t_end, observe, history):
         """Steps until ``t_end`` [s], each recorded in ``history`` (times, ``observe(x)``, iterations)."""
