@@ -215,3 +215,21 @@ def test_two_way_charge_models_must_implement_the_protocol():
     with pytest.raises(TypeError, match="velocity"):
         register(NoVelocity)
     assert "incomplete_test" not in MODELS
+
+
+def test_newton_chord_keeps_its_factors_across_solves():
+    kept = newton.KeptFactors()
+    jac = lambda x: cubic(x)[1]        # noqa: E731
+    res = lambda x: cubic(x)[0]        # noqa: E731
+    norm = lambda r: float(np.max(np.abs(r)))  # noqa: E731
+    x, hist, ok = newton.newton_chord(res, jac, norm, np.full(4, 1.5), 1e-14, 40, kept, 1.0)
+    assert ok and np.allclose(x, ROOT, rtol=1e-13) and kept.count >= 1
+    n1 = kept.count
+    # a second solve from the root with the same key reuses the factors: no factorisation
+    x, hist, ok = newton.newton_chord(res, jac, norm, x + 1e-9, 1e-14, 40, kept, 1.0, reference=lambda r0: 1.0)
+    assert ok and kept.count == n1
+    # a new key refactorises
+    newton.newton_chord(res, jac, norm, x + 1e-3, 1e-14, 40, kept, 2.0)
+    assert kept.count > n1
+    _, hist, ok = newton.newton_chord(res, jac, norm, np.full(4, 1.5), 0.0, 3, newton.KeptFactors(), 1.0)
+    assert not ok and len(hist) == 4

@@ -1,9 +1,10 @@
 """Transient incompressible Navier–Stokes: fully implicit BDF2 (second order in time).
 
 Each step solves the coupled momentum/continuity system for the new level by
-Newton's method with sparse LU; the factorisation is reused across Newton
-iterations and time steps while it keeps converging fast (chord iterations),
-and refreshed otherwise. The first step is BDF1 (implicit Euler).
+Newton's method with sparse LU (``numerics.solvers.newton.newton_chord``); the
+factorisation is reused across Newton iterations and time steps while it
+keeps converging fast (chord iterations), and refreshed otherwise. The step
+weights are ``numerics.solvers.bdf.bdf2_coefficients``. The first step is BDF1 (implicit Euler).
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from ehdflow.errors import CaseError, ConvergenceError
 from ehdflow.flow.discretisation import MACSystem
 from ehdflow.flow.parameters import FlowParameters, FlowSolution, check_inputs, make_solution
 from ehdflow.numerics.solvers.bdf import bdf2_coefficients
-from ehdflow.numerics.solvers.sparse import lu
+from ehdflow.numerics.solvers.newton import KeptFactors, newton_chord
 
 __all__ = ["solve_transient_flow", "TransientFlowResult"]
 
@@ -97,7 +98,7 @@ def solve_transient_flow(grid, rho: float, mu: float, dt: float, t_end: float, b
     x_prev = None
     n_steps = int(np.ceil(t_end / dt - 1e-9))
     times, energy, flow, change = [0.0], [system.kinetic_energy(x, rho)], [system.flow_rate(x)], [np.nan]
-    factors, lu_coeff, n_fact = None, None, 0
+    kept = KeptFactors()
     # forcing scale: steady residual of the fluid at rest (body force, G, moving lid)
     forcing_norm = system.residual_norm(system.residual(np.zeros(system.n_unknowns), rho, mu, fu, fv), mu)
     steady = False
@@ -108,26 +109,18 @@ def solve_transient_flow(grid, rho: float, mu: float, dt: float, t_end: float, b
         coef, a1, a2 = bdf2_coefficients(h, None if x_prev is None else h_prev)   # BDF1 start, then BDF2
         c0 = coef * rho
         rhs_vel = rho / h * (x[: nu_ + nv_] if x_prev is None else a1 * x[: nu_ + nv_] - a2 * x_prev[: nu_ + nv_])
-        xn = x.copy()
-        history = []
-        ref = None
-        for it in range(max_newton + 1):
-            r = system.residual(xn, rho, mu, fu, fv)
-            r[: nu_ + nv_] += c0 * xn[: nu_ + nv_] - rhs_vel
-            rn = system.residual_norm(r, mu)
-            if ref is None:  # relative to the step's first residual, the forcing and rho |u| / dt
-                inertia = c0 * np.max(np.abs(xn[: nu_ + nv_]), initial=0.0)
-                ref = max(rn, forcing_norm, inertia, 1e-300)
-            history.append(rn / ref)
-            if history[-1] <= newton_tol:
-                break
-            slow = len(history) >= 2 and history[-1] > 0.1 * history[-2]
-            if factors is None or abs(lu_coeff - c0) > 1e-12 * c0 or slow:
-                factors = lu(system.jacobian(xn, rho, mu, mass_coefficient=c0))
-                lu_coeff = c0
-                n_fact += 1
-            xn = xn - factors.solve(r)
-        else:
+        ref_extra = max(forcing_norm, c0 * np.max(np.abs(x[: nu_ + nv_]), initial=0.0))
+
+        def step_residual(y):
+            r = system.residual(y, rho, mu, fu, fv)
+            r[: nu_ + nv_] += c0 * y[: nu_ + nv_] - rhs_vel
+            return r
+
+        # relative to the step's first residual, the forcing and rho |u| / dt
+        xn, history, ok = newton_chord(step_residual, lambda y: system.jacobian(y, rho, mu, mass_coefficient=c0),
+                                       lambda r: system.residual_norm(r, mu), x.copy(), newton_tol, max_newton,
+                                       kept, c0, reference=lambda rn: max(rn, ref_extra, 1e-300))
+        if not ok:
             raise ConvergenceError(f"transient BDF2 Newton at t = {t + h:.6g} s", history, newton_tol,
                                    make_solution(system, x, params, history, step, time=t))
         x_prev, x = x, xn
@@ -144,4 +137,4 @@ def solve_transient_flow(grid, rho: float, mu: float, dt: float, t_end: float, b
     final = make_solution(system, x, params, [], len(times) - 1, time=t)
     return TransientFlowResult(times=np.array(times), kinetic_energy=np.array(energy),
                                flow_rate=np.array(flow), change=np.array(change), final=final,
-                               steps=len(times) - 1, factorisations=n_fact, steady=steady)
+                               steps=len(times) - 1, factorisations=kept.count, steady=steady)

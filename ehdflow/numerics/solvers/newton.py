@@ -338,3 +338,39 @@ def newton_damped(residual, jacobian, norm, x0, tol, max_iter, history=None, cho
         if rn <= tol:
             return x, history, True
         chord = ratio <= chord_ratio and step == 1.0 or (chord and ratio < 0.2)
+
+
+@dataclass(eq=False)
+class KeptFactors:
+    """LU factors kept across Newton solves (the steps of a time integration): the factors, the key they
+    were computed for (e.g. the BDF coefficient) and the number of factorisations."""
+
+    factors: object = None
+    key: float | None = None
+    count: int = 0
+
+
+def newton_chord(residual, jacobian, norm, x0, tol, max_iter, kept: KeptFactors, key: float, reference=None):
+    """Newton x ← x − J⁻¹R on factors kept across calls; returns (x, history, converged).
+
+    ``kept`` (a ``KeptFactors``) holds the factors of an earlier Jacobian: they are reused (chord
+    steps) until ``key`` differs from theirs by more than 1e-12 relative, or a step reduces the
+    residual by less than 10×, when ``jacobian(x)`` is factorised afresh. ``norm(R)`` is divided by
+    ``reference(norm(R₀))`` (default: norm(R₀)) of the first residual; converged at ``tol``;
+    ``max_iter`` steps at most."""
+    x = x0
+    history, ref = [], None
+    for _ in range(max_iter + 1):
+        r = residual(x)
+        rn = norm(r)
+        if ref is None:
+            ref = rn if reference is None else reference(rn)
+        history.append(rn / ref)
+        if history[-1] <= tol:
+            return x, history, True
+        slow = len(history) >= 2 and history[-1] > 0.1 * history[-2]
+        if kept.factors is None or abs(kept.key - key) > 1e-12 * key or slow:
+            kept.factors, kept.key = lu(jacobian(x)), key
+            kept.count += 1
+        x = x - kept.factors.solve(r)
+    return x, history, False
