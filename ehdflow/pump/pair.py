@@ -5,7 +5,9 @@ For a periodic pair cell at voltage V this gives the blocked pressure rise
 between them, the electrical power VI, the hydraulic power and the
 efficiency = hydraulic power / electrical power.
 
-Coupling (``[flow] coupling``):
+Coupling (``[flow] coupling``; the coupled solves are in ``ehdflow.coupled``: the two-way one in
+``coupled.pair``, the one-way and Picard ones in ``coupled.one_way``; this module makes the pump point
+of them):
 
 - ``two_way`` (default): the monolithic Newton solve of potential, charge and
   flow (``ehdflow.coupled``): the charge is convected by the flow it drives.
@@ -33,9 +35,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ehdflow.config.units import KV, ML_PER_MIN
-from ehdflow.coupled.forces import face_coulomb_force
-from ehdflow.errors import ConvergenceError
-from ehdflow.flow import pair_characteristic
+from ehdflow.coupled.one_way import one_way_coupling, picard_coupling
 from ehdflow.flow.characteristic import PairCharacteristic
 
 ONE_WAY_RE_E = 0.05  # one-way coupling is adequate below this electric Reynolds number (docs/coupled.md)
@@ -57,17 +57,6 @@ class PumpPoint:
     characteristic_samples: list = field(default_factory=list)
 
 
-def _characteristic(problem, case, result):
-    liq = case.liquid
-    rho = liq.density_kg_m3 if case.flow.inertia else 0.0
-    face = face_coulomb_force(problem.grid, result.phi, result.charge)
-    return pair_characteristic(problem.grid, rho, liq.viscosity_Pa_s, None, ~problem.tags.fluid,
-                               face_force=face, depth=problem.geometry.depth,
-                               n_points=max(case.flow.load_points, case.pump.characteristic_points),
-                               tol=case.flow.tol,
-                               pairs_per_cell=problem.pairs_per_cell, convection_scheme=case.flow.convection_scheme)
-
-
 def pair_pump_point(problem, case, voltage: float, model, state=None, log=None) -> PumpPoint:
     """Δp₀, Q₀ and the loaded state of one pair cell at ``voltage`` [V] with ``model`` (a charge model).
 
@@ -75,43 +64,11 @@ def pair_pump_point(problem, case, voltage: float, model, state=None, log=None) 
     if case.flow.coupling == "two_way" and model.convects_charge:
         return coupled_pump_point(problem, case, voltage, model, state, log=log)
     # a model without charge convection (ohmic conduction): its charge cannot depend on the flow,
-    # so the one-way solve below is its exact two-way solution
+    # so the one-way solve is its exact two-way solution
     t0 = time.perf_counter()
-    electric = model.solve(problem, case, voltage, state=state)
-    pc = _characteristic(problem, case, electric)
-    one_way = (pc.blocked_pressure_rise, pc.free_flow_rate)
-    history = []
-    if case.flow.coupling == "picard":
-        if not model.convects_charge:
-            from ehdflow.errors import CaseError
-
-            raise CaseError("flow.coupling", "two_way", "'one_way' for the model "
-                            f"{case.electric.model!r}", "it has no charge convection")
-        dp, q = one_way
-        w = case.flow.coupling_relaxation
-        u_free = (pc.free_flow.u_faces, pc.free_flow.v_faces)
-        u_blk = (pc.blocked_flow.u_faces, pc.blocked_flow.v_faces)
-        for _ in range(case.flow.max_coupling):
-            e_free = model.solve(problem, case, voltage, state=electric.state, velocity=u_free)
-            e_blk = model.solve(problem, case, voltage, state=electric.state, velocity=u_blk)
-            pc_free = _characteristic(problem, case, e_free)
-            pc_blk = _characteristic(problem, case, e_blk)
-            dp_new, q_new = pc_blk.blocked_pressure_rise, pc_free.free_flow_rate
-            change = max(abs(dp_new - dp) / max(abs(dp_new), 1e-300), abs(q_new - q) / max(abs(q_new), 1e-300))
-            history.append(change)
-            dp, q = dp_new, q_new
-            pc = _merge(pc_free, pc_blk)
-            electric = e_free
-            if change <= case.flow.coupling_tol:
-                break
-            # under-relaxed velocities for the next charge solves
-            u_free = tuple(w * a + (1 - w) * b for a, b in zip((pc_free.free_flow.u_faces, pc_free.free_flow.v_faces),
-                                                               u_free))
-            u_blk = tuple(w * a + (1 - w) * b for a, b in zip((pc_blk.blocked_flow.u_faces,
-                                                              pc_blk.blocked_flow.v_faces), u_blk))
-        else:
-            raise ConvergenceError("two-way electric-flow coupling (Picard)", history, case.flow.coupling_tol,
-                                   state=pc)
+    coupling = picard_coupling if case.flow.coupling == "picard" else one_way_coupling
+    solve = coupling(problem, case, voltage, model, state)
+    electric, pc, one_way, history = solve.electric, solve.characteristic, solve.one_way, solve.history
     dp0, q0 = pc.blocked_pressure_rise, pc.free_flow_rate
     geom = problem.geometry
     current = abs(electric.currents.get("collector", 0.0)) / problem.pairs_per_cell  # A/m per pair
@@ -279,17 +236,3 @@ def coupled_pump_point(problem, case, voltage: float, model, state=None, log=Non
     history = [r for st in states.values() for r in st.info.residuals]
     return PumpPoint(voltage, electric, pc, scalars, history, time.perf_counter() - t0, state=pair, states=states,
                      characteristic_samples=samples)
-
-
-def _merge(pc_free, pc_blocked):
-    """Characteristic with Q₀ from the free-flow solve and Δp₀ from the blocked one (two-way)."""
-    from dataclasses import replace
-
-    rises = np.linspace(0.0, pc_blocked.blocked_pressure_rise, pc_free.pressure_rises.size)
-    dp0 = pc_blocked.blocked_pressure_rise
-    line = pc_free.free_flow_rate * (1.0 - rises / dp0) if dp0 else np.full(rises.size, pc_free.free_flow_rate)
-    # Q0 and dp0 come from two different charge states: the line between them is an interpolation,
-    # so no curvature is claimed for it
-    return replace(pc_free, blocked_pressure_rise=dp0, blocked_pressure_gradient=pc_blocked.blocked_pressure_gradient,
-                   blocked_flow=pc_blocked.blocked_flow, pressure_rises=rises, flow_rates=line,
-                   linearity_deviation=float("nan"))
