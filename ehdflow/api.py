@@ -17,7 +17,6 @@ loaded on first use. The examples below are run by the test suite
 from __future__ import annotations
 
 import tempfile
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -167,17 +166,13 @@ def pump_curve(case, out=None, overrides=(), grid_study: bool = False, progress=
     True
     """
     from ehdflow.breakdown import check_breakdown
-    from ehdflow.pump.curve import compute_levels, pump_rows
-    from ehdflow.pump.report import write_curve
+    from ehdflow.pump.curve import pump_curve as compute_curve
     from ehdflow.pump.table import FIRST_COLUMNS
 
-    t0 = time.perf_counter()
     c = _case(case, list(overrides) + (["pump.grid_study=true"] if grid_study else []))
     d = _out(out, "curve")
-    levels = [0, 1, 2] if c.pump.grid_study else [0]
-    per_level = compute_levels(c, levels, d / ".cache", progress=progress)
-    rows = pump_rows(c, per_level, check_breakdown)
-    summary = write_curve(d, c, rows, time.perf_counter() - t0)
+    run = compute_curve(c, d, d / ".cache", check_breakdown, progress=progress)
+    rows, summary = run.rows, run.summary
     cols = [k for k in FIRST_COLUMNS if k in rows[0]] + sorted({k for r in rows for k in r} - set(FIRST_COLUMNS))
     return PumpCurveResult(table_of(rows, cols), summary["fits"], summary, d, summary.get("validity_warnings", []))
 

@@ -38,7 +38,7 @@ import numpy as np
 
 from ehdflow.config.case import load_case
 from ehdflow.config.paper import PAPER_EQ8, PAPER_EQ9
-from ehdflow.pump.curve import compute_levels, pump_rows
+from ehdflow.pump.curve import pump_curve
 from ehdflow.pump.fit import fit_quadratic
 from ehdflow.pump.scaling import PumpScaling
 
@@ -55,8 +55,9 @@ def main(v_min_kV: float = 2.5, v_max_kV: float = 10.0, step_kV: float = 2.5, di
     case = load_case(CASE, [*ONE_WAY_STOKES, f"pump.voltage_min_kV={v_min_kV}", f"pump.voltage_max_kV={v_max_kV}",
                             f"pump.voltage_step_kV={step_kV}", f"charge.diffusion={str(diffusion).lower()}",
                             *overrides])
-    per_level = compute_levels(case, [0])     # {grid level: [record per voltage]}, no cache
-    rows = pump_rows(case, per_level)         # scaled to the pump (no breakdown check)
+    # the pipeline of `ehdflow pump-curve`: one row per voltage, scaled to the pump; here no files,
+    # no cache and no breakdown check
+    rows = pump_curve(case).rows
     V = np.array([r["voltage_kV"] for r in rows])
     P = np.array([r["pressure_Pa"] for r in rows])
     Q = np.array([r["flow_rate_mL_min"] for r in rows])

@@ -145,7 +145,7 @@ def test_two_way_characteristic_is_monotone_and_below_unit_efficiency(coupled):
         p = st.power
         assert p["energy_identity_residual"] < 1e-8
         assert 0 <= st.flow_rate * st.pressure_rise < p["coulomb_work_W_m"] + 1e-30 <= p["electric_power_W_m"]
-    rec = curve._point_record(case, pt_problem(coupled), pt, 1000.0)
+    rec = curve.point_record(case, pt_problem(coupled), pt, 1000.0)
     ch = pair_characteristic(case, rec)
     assert ch.monotone
     op = operating_point(ch.staged(10), load_from_case(case))

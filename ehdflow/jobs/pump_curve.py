@@ -1,6 +1,7 @@
 """The pump-curve job: one curve per case, computed in parallel through the sweep engine.
 
-``curve_worker`` computes and writes the curve of one case (a sweep task);
+``curve_worker`` computes and writes the curve of one case (a sweep task) through
+``ehdflow.pump.curve.pump_curve``;
 ``pump_curves`` runs several cases and writes ``OUT/pump_curves.json`` with
 the status of each and, for more than one, the combined plot.
 """
@@ -8,7 +9,6 @@ the status of each and, for more than one, the combined plot.
 from __future__ import annotations
 
 import sys
-import time
 from pathlib import Path
 
 from ehdflow.io.atomic import write_json_atomic
@@ -21,22 +21,18 @@ def curve_worker(payload: dict, cache_dir: str) -> dict:
     from ehdflow.breakdown import check_breakdown
     from ehdflow.config.case import load_case
     from ehdflow.io.progress import StepProgress
-    from ehdflow.pump.curve import compute_levels, pump_rows
-    from ehdflow.pump.report import write_curve
+    from ehdflow.pump.curve import pump_curve
 
-    t0 = time.perf_counter()
     case = load_case(payload["case"], payload["overrides"])
-    levels = [0, 1, 2] if case.pump.grid_study else [0]
     # plain lines: several workers may print at once, and the sweep's own bar owns the terminal line
     label = payload.get("label", case.case.name)
     progress = StepProgress(label, tty=False) if payload.get("progress") else None
     # inside a voltage (minutes on the shipped grid): each state's leading eigenvalues and time-average windows
     detail = (lambda m: print(f"{label}: {m.strip()}", file=sys.stderr, flush=True)) if progress else None
-    per_level = compute_levels(case, levels, cache_dir, progress=progress, detail=detail)
-    rows = pump_rows(case, per_level, check_breakdown)
-    summary = write_curve(payload["out"], case, rows, time.perf_counter() - t0)
+    run = pump_curve(case, payload["out"], cache_dir, check_breakdown, progress=progress, detail=detail)
+    summary = run.summary
     return {"out": payload["out"], "fits": summary["fits"], "breakdown_marked": summary["breakdown_marked"],
-            "points": len(rows), "validity_warnings": summary.get("validity_warnings", [])}
+            "points": len(run.rows), "validity_warnings": summary.get("validity_warnings", [])}
 
 
 def pump_curve_tasks(paths, out, overrides=(), progress: bool = False, points=None) -> list[Task]:

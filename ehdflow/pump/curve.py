@@ -9,11 +9,16 @@ value depend on its start only within the solver tolerance.) With ``[pump] grid_
 every voltage is solved on the case grid
 and two nested refinements, and the finest values carry a Richardson
 extrapolation and a grid convergence index.
+
+``pump_curve`` is the one pipeline (points, rows, files) the job, the API and
+the example run; ``point_record`` builds a voltage's record and ``pump_rows``
+its pump_curve.csv row, each in one place.
 """
 
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 from ehdflow.config.units import KV, ML_PER_MIN, MM, UA
 from ehdflow.domain.problem import build_problem
@@ -37,7 +42,11 @@ def formal_order(case) -> float:
     return 2.0 if second else FORMAL_ORDER
 
 
-def _point_record(case, problem, pt, voltage) -> dict:
+def point_record(case, problem, pt, voltage) -> dict:
+    """The record of one voltage's pair pump point ``pt`` (a ``PumpPoint``), as cached and as the base of its
+    pump_curve.csv row (``pump_rows``): per-pair values (per pair of the pump, times the depth), the current
+    of the pump, Reynolds numbers, efficiency, powers, coupling, warnings and the Δp(Q) samples
+    (``characteristic``, pump_characteristic.csv)."""
     s = pt.scalars
     depth, pairs = problem.geometry.depth, problem.geometry.section.pairs
     return {
@@ -117,7 +126,7 @@ def compute_levels(case, levels, cache_dir=None, log=None, progress=None, detail
                 t0 = time.perf_counter()
                 pt = pair_pump_point(problem, case, float(V), model, state=state, log=detail)
                 state = pt.state
-                rec = _point_record(case, problem, pt, float(V))
+                rec = point_record(case, problem, pt, float(V))
                 if cache:
                     cache.put(key, rec)
                     cache.put_state(key, state)
@@ -134,7 +143,10 @@ def compute_levels(case, levels, cache_dir=None, log=None, progress=None, detail
 
 
 def pump_rows(case, per_level, breakdown=None) -> list[dict]:
-    """Rows of pump_curve.csv: pump values after scaling, per-pair values, uncertainty, breakdown."""
+    """Rows of pump_curve.csv from ``compute_levels``'s records: each finest-grid record (``point_record``) with
+    the pump values after scaling, the case's electrode gap ``gap_mm``, the grid uncertainty (three levels),
+    the operating point on the ``[load]`` and, with ``breakdown`` (``check_breakdown(case, V)``), the margin
+    and verdict."""
     scaling = PumpScaling.from_case(case)
     levels = sorted(per_level)
     fine = per_level[levels[-1]]
@@ -146,7 +158,8 @@ def pump_rows(case, per_level, breakdown=None) -> list[dict]:
         raw = PumpScaling(scaling.pairs, scaling.arrangement, 1.0, 1.0, "none")
         P_raw, Q_raw = scale_to_pump(rec["pressure_per_pair_Pa"], q_m3s, raw)
         row.update({"pressure_Pa": float(P), "flow_rate_mL_min": float(Q) / ML_PER_MIN,
-                    "pressure_unfactored_Pa": float(P_raw), "flow_rate_unfactored_mL_min": float(Q_raw) / ML_PER_MIN})
+                    "pressure_unfactored_Pa": float(P_raw), "flow_rate_unfactored_mL_min": float(Q_raw) / ML_PER_MIN,
+                    "gap_mm": case.geometry.gap_mm})
         if len(levels) >= 3:
             f3, f2, f1 = (per_level[lv][k] for lv in levels[-3:])
             for name, col in (("pressure", "pressure_per_pair_Pa"), ("flow_rate", "flow_rate_per_pair_mL_min")):
@@ -163,6 +176,40 @@ def pump_rows(case, per_level, breakdown=None) -> list[dict]:
             row["breakdown_margin"], row["breakdown_verdict"] = margin, verdict
         rows.append(row)
     return rows
+
+
+@dataclass
+class CurveRun:
+    """A computed pump curve: ``rows`` (pump_curve.csv, one per voltage, ``pump_rows``), ``per_level``
+    ({grid level: [record per voltage]}, ``compute_levels``) and ``summary`` (pump_curve.json; None when
+    nothing was written)."""
+
+    rows: list
+    per_level: dict
+    summary: dict | None = None
+
+
+def pump_curve(case, out=None, cache_dir=None, breakdown=None, progress=None, detail=None, log=None) -> CurveRun:
+    """The pump-curve pipeline of ``case``: every ``[pump]`` voltage with continuation on the case grid (and two
+    nested refinements with ``pump.grid_study``), the rows of pump_curve.csv and, with ``out``, its files.
+
+    ``out``: the output folder (``pump_curve.csv``, ``.png``, ``pump_characteristic.csv``/``.png`` and, last,
+    ``pump_curve.json``; see ``ehdflow.pump.report.write_curve``), None: nothing written;
+    ``cache_dir``: the point cache (resume, extended sweeps), None: no cache; ``breakdown``: a
+    ``check_breakdown(case, V)`` whose margin and verdict each row carries (None: no breakdown columns);
+    ``progress``, ``detail``, ``log``: as ``compute_levels`` takes them. The job (``ehdflow pump-curve``),
+    the API (``ehdflow.pump_curve``) and examples/pump_curve.py all compute their curve here.
+    """
+    t0 = time.perf_counter()
+    levels = [0, 1, 2] if case.pump.grid_study else [0]
+    per_level = compute_levels(case, levels, cache_dir, log=log, progress=progress, detail=detail)
+    rows = pump_rows(case, per_level, breakdown)
+    summary = None
+    if out is not None:
+        from ehdflow.pump.report import write_curve
+
+        summary = write_curve(out, case, rows, time.perf_counter() - t0)
+    return CurveRun(rows, per_level, summary)
 
 
 def _average_columns(sample, depth) -> dict:
