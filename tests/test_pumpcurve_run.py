@@ -87,3 +87,38 @@ def test_calibrate_command_on_the_shipped_example(tmp_path):
     cal = json.loads((tmp_path / "cal" / "calibration.json").read_text())
     assert cal["Cp"]["ci95"][0] <= cal["Cp"]["value"] <= cal["Cp"]["ci95"][1]
     assert cal["Cp"]["value"] > 1 and cal["Cq"]["value"] > 1
+
+
+def test_breakdown_reads_what_pump_curve_writes(tmp_path):
+    """pump_curve.csv carries the case's electrode gap (gap_mm): ``breakdown --pump-curves`` takes what
+    ``pump-curve`` writes as it is (a --vary family's folder, one curve's folder or its CSV) and keys each
+    curve by its gap, with its voltages and pressures."""
+    from ehdflow.config.units import KV, MM
+    from ehdflow.pump.table import read_pump_curves
+
+    fast = [a for c in (*ONE_WAY_STOKES, *COARSE) for a in ("--set", c)]
+    pc = tmp_path / "pc"
+    assert main(["pump-curve", CASE, "--out", str(pc), "--workers", "0", "--quiet", "--set", "pump.voltage_max_kV=3",
+                 "--vary", "geometry.gap_mm=0.9,1.2", *fast]) == 0
+    written = {}
+    for gap in (0.9, 1.2):
+        rows = list(csv.DictReader(open(pc / f"gap_mm={gap:g}" / "pump_curve.csv")))
+        assert [float(r["gap_mm"]) for r in rows] == [gap] * 3
+        written[gap] = ([float(r["voltage_kV"]) for r in rows], [float(r["pressure_Pa"]) for r in rows])
+        assert written[gap][0] == [1.0, 2.0, 3.0]
+    assert written[0.9][1] != written[1.2][1]  # two different curves
+    bd = tmp_path / "bd"
+    assert main(["breakdown", CASE, "--out", str(bd), "--quiet", "--gaps-mm", "0.9,1.2", "--voltages-kV", "1:3:1",
+                 "--target-kV", "2.5", "--pump-curves", str(pc), *fast]) == 0
+    per_case = json.loads((bd / "breakdown.json").read_text())["per_case"]
+    assert sorted(p["gap_mm"] for p in per_case) == [0.9, 1.2]
+    for p in per_case:
+        v, P = written[p["gap_mm"]]
+        assert not p["pump_curve_fallback"]
+        assert p["pump_curve"] == str(pc / f"gap_mm={p['gap_mm']:g}" / "pump_curve.csv")
+        assert p["pressure_at_target_Pa"] == pytest.approx(np.interp(2.5, v, P), rel=1e-9)
+    # one curve: its output folder and its CSV read back the same gap, voltages and pressures
+    for path in (pc / "gap_mm=1.2", pc / "gap_mm=1.2" / "pump_curve.csv"):
+        (gap, c), = read_pump_curves([path]).items()
+        assert gap == pytest.approx(1.2 * MM, rel=1e-12) and c.gap == gap
+        assert [x / KV for x in c.voltage_V] == written[1.2][0] and list(c.pressure_Pa) == written[1.2][1]

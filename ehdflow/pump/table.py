@@ -8,8 +8,10 @@ breakdown study, calibration and ``reproduce``.
 At the file edge the columns are ``voltage_kV``, ``pressure_Pa`` and
 ``flow_rate_mL_min`` (an ehdflow ``pump_curve.csv`` has more columns, among
 them the unfactored values ``pressure_unfactored_Pa`` and
-``flow_rate_unfactored_mL_min``); ``read_table`` reads any of them and
-``pump_curve_csv_text`` writes ehdflow's own.
+``flow_rate_unfactored_mL_min`` and the case's electrode gap ``gap_mm``);
+``read_table`` reads any of them, ``pump_curve_csv_text`` writes ehdflow's
+own, and ``read_pump_curves`` (``ehdflow breakdown --pump-curves``) reads it
+back keyed by its gap.
 """
 
 from __future__ import annotations
@@ -39,7 +41,8 @@ EQ8_LABEL = "paper eq. 8 fallback, P = 2.152 V² − 2.031 V (fitted for the 1.2
 CSV_COLUMNS = ("voltage_kV", "pressure_Pa", "flow_rate_mL_min")
 #: the columns ehdflow's pump_curve.csv puts first
 FIRST_COLUMNS = ["voltage_kV", "pressure_Pa", "flow_rate_mL_min", "current_uA", "pressure_per_pair_Pa",
-                 "flow_rate_per_pair_mL_min", "current_per_pair_uA", "breakdown_margin", "breakdown_verdict"]
+                 "flow_rate_per_pair_mL_min", "current_per_pair_uA", "breakdown_margin", "breakdown_verdict",
+                 "gap_mm"]
 _GAP_IN_NAME = re.compile(r"gap[_-]?(\d+(?:\.\d+)?)")
 
 
@@ -242,17 +245,33 @@ def load_pump_table(path, pairs: int = 10, key: str = "pump.table") -> PumpCurve
                      f"table {path}")
 
 
+def pump_curve_files(path) -> list[Path]:
+    """The CSV files of one ``--pump-curves`` entry: a file itself; the ``pump_curve.csv`` of an
+    ``ehdflow pump-curve`` output folder (one holding ``pump_curve.json``, whose other CSV files are not
+    curves); a folder's ``*.csv``; or, in a folder without CSV files, the ``pump_curve.csv`` of every
+    pump-curve output folder below it (``ehdflow pump-curve`` with several cases or ``--vary``)."""
+    path = Path(path)
+    if not path.is_dir():
+        return [path]
+    if (path / "pump_curve.json").is_file():
+        return [path / "pump_curve.csv"]
+    return sorted(path.glob("*.csv")) or [m.with_name("pump_curve.csv") for m in sorted(path.rglob("pump_curve.json"))]
+
+
 def read_pump_curves(paths, key: str = "--pump-curves") -> dict:
-    """{gap [m]: PumpCurve} from CSV files and directories of CSV files (``voltage_kV,pressure_Pa[,gap_mm]``).
+    """{gap [m]: PumpCurve} from CSV files and directories of CSV files (``voltage_kV,pressure_Pa[,gap_mm]``)
+    and from what ``ehdflow pump-curve`` writes (its output folder or its ``pump_curve.csv``, which has a
+    ``gap_mm`` column; see ``pump_curve_files``).
 
     Without a ``gap_mm`` column the gap comes from the file name (``...gap0.3...``).
     """
     out = {}
     for path in paths or ():
         path = Path(path)
-        files = sorted(path.glob("*.csv")) if path.is_dir() else [path]
+        files = pump_curve_files(path)
         if not files:
-            raise CaseError(key, str(path), "a CSV file or a directory containing *.csv")
+            raise CaseError(key, str(path), "a CSV file, a directory containing *.csv or an ehdflow pump-curve "
+                            "output folder")
         for f in files:
             t = read_table(f, f"{key} {f}", ("voltage_kV", "pressure_Pa"), optional=("gap_mm",))
             if "gap_mm" in t:
