@@ -28,8 +28,10 @@ EXAMPLE = """example:
   CASES are case TOML files; --gaps-mm repeats every case at each gap (the
   paper's gap family). --data CSV (gap_mm,breakdown_voltage_kV,censored
   [,uncertainty_kV]) replaces the paper's Fig. 6 observations. --pump-curves
-  takes CSV files or directories (voltage_kV,pressure_Pa[,gap_mm]); without
-  them the paper's eq. 8 is used and labelled as a fallback.
+  takes what `ehdflow pump-curve` writes (its pump_curve.csv, its output
+  folder, or a folder of such folders) or any CSV of voltage_kV,pressure_Pa
+  [,gap_mm]; without them the paper's eq. 8 is used and labelled as a
+  fallback.
   Writes DIR/breakdown.csv, breakdown.json, report.md, report.html, *.png.
 """
 
@@ -93,7 +95,8 @@ def add_breakdown_parser(subparsers):
                    help=f"required margin > 0 (default {DEFAULT_MARGIN:g})")
     p.add_argument("--target-kV", type=float, default=10.0, help="voltage the recommendation is for [kV]")
     p.add_argument("--pump-curves", nargs="*", default=(), metavar="DIR_OR_CSV",
-                   help="pump-curve CSVs voltage_kV,pressure_Pa[,gap_mm] (default: paper eq. 8 fallback)")
+                   help="pump-curve output (pump_curve.csv or its folder) or CSVs voltage_kV,pressure_Pa[,gap_mm] "
+                        "(default: paper eq. 8 fallback)")
     p.add_argument("--criterion", choices=tuple(CRITERIA), default="voltage",
                    help="; ".join(f"{k}: {v}" for k, v in CRITERIA.items()))
     p.add_argument("--fit", choices=tuple(FIT_METHODS), default="failures",
