@@ -537,14 +537,14 @@ def test_only_tests_docs_examples_benchmarks_import_verification():
 # -- one home for each solver concept: scipy's sparse solvers are called in ehdflow/numerics/solvers/ only ---
 
 #: scipy.sparse.linalg's direct, incomplete-LU, Krylov and eigen solvers
-SCIPY_SOLVERS = ("splu", "spilu", "spsolve", "factorized", "eigs", "eigsh", "gmres", "bicgstab")
+SCIPY_SOLVERS = ("splu", "spilu", "spsolve", "spsolve_triangular", "factorized", "eigs", "eigsh", "svds", "lobpcg",
+                 "gmres", "lgmres", "gcrotmk", "bicgstab", "cg", "cgs", "minres", "qmr")
+#: direct-solver packages that only the registry (solvers/sparse.py) imports
+SOLVER_PACKAGES = ("pypardiso",)
 SPARSE_LINALG = "scipy.sparse.linalg"
 SOLVERS_HOME = "ehdflow/numerics/solvers/"
 #: the only modules outside SOLVERS_HOME that may call them (add none: register a solver in solvers/sparse.py)
-SOLVER_EXEMPT = {
-    "ehdflow/numerics/linear_solvers.py": "the user-selectable spsolve baseline of the potential solve",
-    "ehdflow/numerics/multigrid.py": "the coarse-grid direct solve of the multigrid V-cycle",
-}
+SOLVER_EXEMPT: dict[str, str] = {}
 
 
 def _dotted(expr: ast.expr, aliases: dict[str, str]) -> str:
@@ -563,14 +563,18 @@ def direct_solver_calls(tree: ast.AST) -> list[tuple[int, str]]:
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
             for a in node.names:
+                if a.name.split(".")[0] in SOLVER_PACKAGES:
+                    hits.append((node.lineno, f"import {a.name}"))
                 if a.asname:
                     aliases[a.asname] = a.name
                 else:
                     aliases[a.name.split(".")[0]] = a.name.split(".")[0]
         elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            if node.module.split(".")[0] in SOLVER_PACKAGES:
+                hits.append((node.lineno, f"from {node.module} import ..."))
             for a in node.names:
                 aliases[a.asname or a.name] = f"{node.module}.{a.name}"
-                if node.module == SPARSE_LINALG and a.name in SCIPY_SOLVERS:
+                if node.module == SPARSE_LINALG and (a.name in SCIPY_SOLVERS or a.name == "*"):
                     hits.append((node.lineno, f"from {SPARSE_LINALG} import {a.name}"))
     for node in ast.walk(tree):
         if isinstance(node, ast.Attribute) and node.attr in SCIPY_SOLVERS \
@@ -612,10 +616,15 @@ def test_solver_checker_finds_planted_calls():
         (9, "spla.splu"), (10, "scipy.sparse.linalg.spsolve"), (11, "sp.linalg.eigs"), (12, "la.gmres")]
     assert direct_solver_calls(ast.parse("def f(A):\n    return spla.bicgstab(A)\n")) == [(2, "spla.bicgstab")]
     assert direct_solver_calls(ast.parse("import numpy.linalg as la\nla.eigs = 1\nx.splu(A)\n")) == []
+    assert direct_solver_calls(ast.parse("from scipy.sparse.linalg import *\nimport pypardiso\n"
+                                         "from pypardiso import spsolve\nx = spla.cg(A, b)\n")) == [
+        (1, "from scipy.sparse.linalg import *"), (2, "import pypardiso"), (3, "from pypardiso import ..."),
+        (4, "spla.cg")]
     files = {"ehdflow/flow/steady.py": planted, SOLVERS_HOME + "sparse.py": planted,
              "ehdflow/numerics/multigrid.py": planted}
     bad = solver_violations(files)
-    assert len(bad) == 6 and all(v.startswith("ehdflow/flow/steady.py:") for v in bad), bad
+    # the home is exempt; every other module is not (the multigrid's coarse LU goes through sparse.lu too)
+    assert len(bad) == 12 and not any(v.startswith(SOLVERS_HOME) for v in bad), bad
 
 
 def test_scipy_solvers_are_called_only_in_numerics_solvers():
@@ -666,14 +675,25 @@ def private_definitions(tree: ast.AST) -> set[str]:
     return {n for n in names if _private(n)}
 
 
+def private_callables(tree: ast.AST) -> set[str]:
+    """Private functions, methods and classes a module defines (``def``/``class``; no attributes)."""
+    return {node.name for node in ast.walk(tree)
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)) and _private(node.name)}
+
+
+#: marks a use that is called, ``x._name(...)``: judged against the packages' private callables
+CALLED = "called"
+
+
 def private_uses(tree: ast.AST, module: str, is_pkg: bool = False) -> list[tuple[int, str, str, str | None]]:
-    """(line, name, text, package imported from or None) of each ``x._name`` (x not self/cls) and each
-    ``from M import _name`` in ``tree``."""
+    """(line, name, text, package imported from, or None, or ``CALLED`` for ``x._name(...)``) of each
+    ``x._name`` (x not self/cls) and each ``from M import _name`` in ``tree``."""
     uses = []
+    called = {id(node.func) for node in ast.walk(tree) if isinstance(node, ast.Call)}
     for node in ast.walk(tree):
         if isinstance(node, ast.Attribute) and _private(node.attr) and not (
                 isinstance(node.value, ast.Name) and node.value.id in ("self", "cls")):
-            uses.append((node.lineno, node.attr, ast.unparse(node), None))
+            uses.append((node.lineno, node.attr, ast.unparse(node), CALLED if id(node) in called else None))
         elif isinstance(node, ast.ImportFrom):
             base = _absolute_from(module, is_pkg, node)
             if _ours(base):
@@ -683,15 +703,25 @@ def private_uses(tree: ast.AST, module: str, is_pkg: bool = False) -> list[tuple
 
 
 def private_violations(definitions: dict[str, set[str]],
-                       uses: dict[str, tuple[str, list[tuple[int, str, str, str | None]]]]) -> list[str]:
-    """``definitions``: package -> private names defined in it; ``uses``: module -> (path, private_uses).
-    A use in package P of a name that P does not define but another package Q does is a violation."""
+                       uses: dict[str, tuple[str, list[tuple[int, str, str, str | None]]]],
+                       callables: dict[str, set[str]] | None = None) -> list[str]:
+    """``definitions``: package -> private names defined in it; ``uses``: module -> (path, private_uses);
+    ``callables``: package -> its private functions, methods and classes. A use in package P of a name that
+    P does not define but another package Q does is a violation; a call ``x._name(...)`` is judged on the
+    callables alone (P assigning ``self._name = …`` does not make another package's method its own)."""
     out = []
     for module, (path, found) in sorted(uses.items()):
         P = package_of(module)
-        own = definitions.get(P, set())
         for line, name, text, source in found:
-            if name in own:
+            if source == CALLED and callables is not None:
+                if name in callables.get(P, set()):
+                    continue
+                homes = sorted(Q for Q, defs in callables.items() if Q != P and name in defs)
+                if homes:
+                    out.append(f"{path}:{line}: {text}  [{P} calls a private method of {', '.join(homes)}]")
+                continue
+            source = None if source == CALLED else source
+            if name in definitions.get(P, set()):
                 continue
             homes = ([source] if source is not None and source != P and name in definitions.get(source, ())
                      else [] if source is not None
@@ -730,16 +760,18 @@ def test_private_checker_finds_planted_calls():
     definitions = {"ehdflow.electric": private_definitions(electric), "ehdflow.coupled": private_definitions(coupled)}
     assert definitions == {"ehdflow.electric": {"_TABLE", "_cache", "_system", "_lu", "_helper"},
                            "ehdflow.coupled": {"_own", "_system"}}
+    callables = {"ehdflow.electric": private_callables(electric), "ehdflow.coupled": private_callables(coupled)}
+    assert callables == {"ehdflow.electric": {"_system", "_helper"}, "ehdflow.coupled": {"_own"}}
     uses = {"ehdflow.coupled.pair": ("ehdflow/coupled/pair.py", private_uses(coupled, "ehdflow.coupled.pair"))}
-    assert private_violations(definitions, uses) == [
+    # ``model._system(...)`` calls electric's private method although coupled assigns ``self._system``: caught
+    assert private_violations(definitions, uses, callables) == [
         "ehdflow/coupled/pair.py:2: from ehdflow.electric.space_charge import _helper  "
         "[ehdflow.coupled uses a private name of ehdflow.electric]",
         "ehdflow/coupled/pair.py:3: from ehdflow.electric import _TABLE  "
         "[ehdflow.coupled uses a private name of ehdflow.electric]",
+        "ehdflow/coupled/pair.py:9: model._system  "
+        "[ehdflow.coupled calls a private method of ehdflow.electric]",
         "ehdflow/coupled/pair.py:12: model._lu  [ehdflow.coupled uses a private name of ehdflow.electric]"]
-    # the planted ``model._system`` is the coupled package's own name here; without its ``self._system`` it is not
-    definitions["ehdflow.coupled"].discard("_system")
-    assert any("model._system" in v for v in private_violations(definitions, uses))
 
 
 def test_no_cross_package_private_calls():
@@ -747,10 +779,12 @@ def test_no_cross_package_private_calls():
     where only another top-level package defines ``_name``): make the name public there, or move the code."""
     trees = {m: ast.parse(p.read_text(encoding="utf-8"), filename=str(p)) for m, p in FILES.items()}
     definitions: dict[str, set[str]] = defaultdict(set)
+    callables: dict[str, set[str]] = defaultdict(set)
     for m, tree in trees.items():
         definitions[package_of(m)] |= private_definitions(tree)
+        callables[package_of(m)] |= private_callables(tree)
     uses = {m: (str(FILES[m].relative_to(ROOT)), private_uses(tree, m, is_package(m))) for m, tree in trees.items()}
-    bad = private_violations(definitions, uses)
+    bad = private_violations(definitions, uses, callables)
     assert not bad, (f"{len(bad)} use(s) of another package's private name (make it public in its package, "
                      f"e.g. a protocol method, or move the caller):\n  " + "\n  ".join(bad))
 

@@ -112,11 +112,16 @@ def test_protocol_checks():
         def unknown_scales(self, p, x): ...
 
     assert check_system(NoMass(), TimeDependentSystem) == ["mass"]
+
+    class Bare:                       # nonnegative is an annotation of the base protocol: found through the MRO
+        def evaluate(self, x, p, jacobian=True): ...
+
+    assert not isinstance(Bare(), TimeDependentSystem)
+    assert check_system(Bare(), TimeDependentSystem) == ["mass", "nonnegative", "scales", "unknown_scales"]
     assert set(check_system(NoMass())) == {"project", "pseudo_mass", "time_scale"}
     # the production system implements both protocols (checked on the class: no instance needed)
     for proto in (SteadySystem, TimeDependentSystem):
-        missing = [n for n in check_system(CoupledSystem, proto) if n != "nonnegative"]
-        assert missing == []
+        assert check_system(CoupledSystem, proto) == []
     assert isinstance(CoupledSystem.nonnegative, property)
 
 
@@ -177,16 +182,24 @@ def test_direct_solver_registry():
 
     try:
         sparse.register("dense_test", Dense)
-        assert "dense_test" in sparse.SOLVERS
+        assert "dense_test" in sparse.solver_names()
         x = sparse.factorize(M, "dense_test", row_scale=np.full(30, 2.0), col_scale=np.full(30, 0.5)).solve(b)
         assert np.allclose(x, x_ref, rtol=1e-10) and calls
+        # the reused factorisation (GMRES on its factors) takes it too
+        lin = sparse.ReusedFactorisation("dense_test")
+        assert np.allclose(lin.solve(M, b, np.ones(30), np.ones(30)), x_ref, rtol=1e-10)
     finally:
-        sparse._DIRECT.pop("dense_test", None)
-        sparse.SOLVERS = tuple(s for s in sparse.SOLVERS if s != "dense_test")
+        sparse.unregister("dense_test")
+    assert "dense_test" not in sparse.solver_names()
     with pytest.raises(ValueError, match="one of"):
         sparse.factorize(M, "no_such_solver")
-    with pytest.raises(ValueError, match="other than 'auto'"):
-        sparse.register("auto", Dense)
+    for name in ("auto", "superlu", ""):
+        with pytest.raises(ValueError, match="new name"):
+            sparse.register(name, Dense)
+    with pytest.raises(ValueError, match="callable"):
+        sparse.register("x", None)
+    with pytest.raises(ValueError, match="built-in"):
+        sparse.unregister("superlu")
 
 
 def test_two_way_charge_models_must_implement_the_protocol():

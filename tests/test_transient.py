@@ -1,7 +1,7 @@
-"""The variable-step BDF2 of ``coupled.transient`` on systems with known solutions.
+"""The variable-step BDF2 of ``numerics.solvers.bdf`` on systems with known solutions.
 
 Small stand-ins for ``CoupledSystem`` (the same interface: ``evaluate``, ``mass``, ``scales``,
-``unknown_scales``, ``charge.n``, ``ne``), a differential-algebraic one among them, so that the
+``unknown_scales``, ``nonnegative``: the solver protocol), a differential-algebraic one among them, so that the
 integrator's formula, its error estimate, its step control and the time-weighted averages are
 checked against exact solutions.
 """

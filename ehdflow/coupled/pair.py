@@ -38,7 +38,7 @@ from ehdflow.coupled.system import CoupledSystem
 from ehdflow.domain.problem import per_pair
 from ehdflow.errors import ConvergenceError
 from ehdflow.numerics.solvers.bdf import time_average
-from ehdflow.numerics.solvers.continuation import geometric_ramp, parameter_tangent, secant
+from ehdflow.numerics.solvers.continuation import clipped, geometric_ramp, parameter_tangent, secant
 from ehdflow.numerics.solvers.eigen import Stability, leading_eigenvalues, oscillation_Hz
 from ehdflow.numerics.solvers.newton import NewtonInfo, newton_steady, scaled_norm
 from ehdflow.numerics.solvers.sparse import ReusedFactorisation
@@ -180,17 +180,14 @@ class CoupledPair:
             if t is not None:
                 x = x1 + t * (voltage - V1)
                 if np.all(np.isfinite(x)):
-                    x[ch.n:ch.nvar] = np.maximum(x[ch.n:ch.nvar], 0.0)
-                    return x
+                    return clipped(x, self.system.nonnegative)
         if len(mem) == 1 or mem[-1][0] == mem[-2][0]:
             V1, x1 = mem[-1]
             x = x1.copy()
             x[:ch.n] *= voltage / V1 if V1 else 1.0
             return x
         (V0, x0), (V1, x1) = mem[-2], mem[-1]
-        x = secant(V0, x0, V1, x1, voltage)
-        x[ch.n:ch.nvar] = np.maximum(x[ch.n:ch.nvar], 0.0)
-        return x
+        return clipped(secant(V0, x0, V1, x1, voltage), self.system.nonnegative)
 
     def _tangent(self, branch, V1, x1):
         """dx/dV at the branch's last solution (V₁, x₁), solved on fresh LU factors of J(x₁), which then
@@ -326,14 +323,12 @@ class CoupledPair:
         lin = self.linear(branch)
         lin.reset()
         try:
-            _, J = sysm.evaluate(xn, voltage)
-            e = np.zeros(sysm.n)
-            e[sysm.ig] = 1.0                           # ∂R/∂Q'* = −1 on the closure row
-            t = lin.solve(J, e, 1.0 / sysm.scales(voltage), sysm.unknown_scales(voltage, xn), rtol=1e-6)
+            dR_dQ = np.zeros(sysm.n)
+            dR_dQ[sysm.ig] = -1.0                      # ∂R/∂Q'* = −1 on the closure row
+            t = parameter_tangent(sysm, xn, voltage, lin, rtol=1e-6, dR_dq=dR_dQ)
             x0 = xn + t * (Q - Qn)
             if np.all(np.isfinite(x0)):
-                ch = sysm.charge
-                x0[ch.n:ch.nvar] = np.maximum(x0[ch.n:ch.nvar], 0.0)
+                clipped(x0, sysm.nonnegative)
                 return self._newton(branch, voltage, x0, info, start="newton", fail_fast=True)
         except (ConvergenceError, RuntimeError, ValueError):
             pass
@@ -420,7 +415,7 @@ class CoupledPair:
         sysm.set_closure(*self.closure(branch, voltage))
         _, J = sysm.evaluate(x, voltage)
         tt = sysm.time_scale(voltage)
-        return leading_eigenvalues(J, sysm.mass(), shifts=tuple(s / tt for s in STABILITY_SHIFTS), solver="superlu",
+        return leading_eigenvalues(J, sysm.mass(), shifts=tuple(s / tt for s in STABILITY_SHIFTS), solver=self.solver,
                                    row_scale=1.0 / sysm.scales(voltage), col_scale=sysm.unknown_scales(voltage, x))
 
     def solve_state(self, branch, voltage) -> CoupledState:
@@ -488,7 +483,7 @@ class CoupledPair:
         for vec in modes or ():                     # every growing mode, 1 % of its scale each
             v = np.real(vec) if np.any(np.real(vec)) else np.imag(vec)
             x0 = x0 + 1e-2 * v / (np.max(np.abs(v / xs)) or 1.0)
-        x0[ch.n:ch.nvar] = np.maximum(x0[ch.n:ch.nvar], 0.0)
+        clipped(x0, sysm.nonnegative)
         period = 1.0 / freq if freq > 0 else 4.0 * tt
         window = max(2.0 * period, 4.0 * tt)
         if freq <= 0 and growth > 0:
@@ -498,7 +493,7 @@ class CoupledPair:
         log = (lambda m: self.log(f"    {branch} {voltage / KV:.4g} kV, time average of {unit}: {m.strip()}")) \
             if self.log else None
         avg, xe, _ = time_average(sysm, voltage, x0, self.observe(branch), dt, window, rel_ci=self.rel_ci,
-                                  solver="superlu", log=log, extras=lambda y: power_balance(sysm, y, voltage),
+                                  solver=self.solver, log=log, extras=lambda y: power_balance(sysm, y, voltage),
                                   dt_max=1.0 / (STEPS_PER_PERIOD * fastest) if fastest > 0 else tt / 4.0)
         return avg, xe
 

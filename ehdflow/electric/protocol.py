@@ -50,6 +50,7 @@ def check_model(cls) -> list[str]:
             params = inspect.signature(solve).parameters
         except (TypeError, ValueError):
             params = {}
-        if "velocity" not in params:
+        takes_any = any(q.kind is inspect.Parameter.VAR_KEYWORD for q in params.values())
+        if "velocity" not in params and not takes_any:
             missing.append("solve(..., velocity=None) (the convecting velocity)")
     return missing

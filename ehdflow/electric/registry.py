@@ -9,8 +9,8 @@ themselves (so importing this module through the package fills it).
 
 A model declares what it can do as class attributes: ``convects_charge``
 (its ``solve`` takes ``velocity=``, needed by two-way coupling, and it
-implements the two-way protocol of ``ehdflow.electric.protocol``: ``system``
-and ``result``). ``register`` checks the protocol.
+implements the two-way protocol of ``ehdflow.electric.protocol``: ``system``,
+``cold`` and ``result``). ``register`` checks the protocol.
 Every model's ``solve(problem, case, voltage, state=None)`` returns an
 ``ElectricResult``; ``state`` is the ``result.state`` of a previous solve
 (voltage continuation: each voltage of a sweep starts from the last).

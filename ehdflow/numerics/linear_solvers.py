@@ -1,7 +1,8 @@
 """Linear solvers for the 5-point operator, selected by name.
 
 ``multigrid``: ehdflow's numba multigrid-preconditioned CG (ehdflow.numerics.multigrid);
-``spsolve``: scipy's sparse direct solver on the same matrix (the baseline);
+``spsolve``: scipy's sparse direct solver (SuperLU through ``numerics.solvers.sparse.lu``) on the same
+matrix (the baseline);
 ``pyamg``: Ruge–Stüben AMG + CG from pyamg, if it is installed.
 All return (x, SolveInfo) and raise ConvergenceError when not converged. An unknown name is a
 ValueError and a missing pyamg an ImportError; the model layer (``ehdflow.electric.potential``)
@@ -49,9 +50,9 @@ def solve_five_point(cx, cy, diag, b, periodic, method="multigrid", backend="num
     A = five_point_sparse(cx, cy, diag, periodic)
     bnorm = bnorm or float(np.linalg.norm(b)) or 1.0
     if method == "spsolve":
-        import scipy.sparse.linalg as spla
+        from ehdflow.numerics.solvers.sparse import lu
 
-        x = spla.spsolve(A.tocsc(), b.ravel()).reshape(b.shape)
+        x = lu(A).solve(b.ravel()).reshape(b.shape)
         res = float(np.linalg.norm(b.ravel() - A @ x.ravel())) / bnorm
         if not np.isfinite(res) or res > max(tol, 1e-8):
             raise ConvergenceError("spsolve", [res], tol, state=x)

@@ -16,10 +16,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.sparse.linalg
 
 from ehdflow.errors import ConvergenceError
 from ehdflow.numerics.kernels import get_backend
+from ehdflow.numerics.solvers.sparse import lu
 
 
 @dataclass(eq=False)
@@ -77,7 +77,7 @@ class MultigridPreconditioner:
         C = self.levels[-1]
         from ehdflow.numerics.diffusion import five_point_sparse
 
-        self._coarse_lu = scipy.sparse.linalg.splu(five_point_sparse(C.cx, C.cy, C.diag, periodic).tocsc())
+        self._coarse_lu = lu(five_point_sparse(C.cx, C.cy, C.diag, periodic))
 
     def _cycle(self, lev: int, b: np.ndarray, x: np.ndarray) -> None:
         L = self.levels[lev]

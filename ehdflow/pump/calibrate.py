@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
+from ehdflow.config.pump import CALIBRATION_MODES
 from ehdflow.errors import CaseError
 from ehdflow.pump.table import MAX_FLOW_ML_MIN, MAX_PRESSURE_PA, check_values, check_voltages_kV
 
@@ -209,8 +210,8 @@ def fit_parameter(key: str, values, curves, V_meas, P_meas, Q_meas, factors: str
 
     if factors not in ("fit", "fixed"):
         raise CaseError("factors", factors, "'fit' or 'fixed'")
-    if mode not in ("divide", "multiply"):
-        raise CaseError("pump.factor_mode", mode, "'divide' or 'multiply'")
+    if mode not in CALIBRATION_MODES:
+        raise CaseError("pump.factor_mode", mode, " or ".join(repr(m) for m in CALIBRATION_MODES))
     values = np.asarray(values, dtype=float)
     if values.size < 2 or len(curves) != values.size or np.any(~np.isfinite(values)) or np.any(values <= 0) \
             or np.unique(values).size != values.size:

@@ -70,29 +70,12 @@ def pair_pump_point(problem, case, voltage: float, model, state=None, log=None) 
     solve = coupling(problem, case, voltage, model, state)
     electric, pc, one_way, history = solve.electric, solve.characteristic, solve.one_way, solve.history
     dp0, q0 = pc.blocked_pressure_rise, pc.free_flow_rate
-    geom = problem.geometry
     current = abs(electric.currents.get("collector", 0.0)) / problem.pairs_per_cell  # A/m per pair
     power = voltage * current  # W/m per unit depth
-    K = case.liquid.mobility_m2_Vs
-    drift = K * voltage / geom.gap
-    scalars = {
-        "voltage_kV": voltage / KV,
-        "blocked_pressure_rise_Pa": dp0,
-        "free_flow_rate_m2_s": q0,
-        "free_flow_rate_per_pair_mL_min": q0 * geom.depth / ML_PER_MIN,
-        "mean_velocity_m_s": pc.mean_velocity,
-        "reynolds_height": pc.reynolds,
-        "linearity_deviation": pc.linearity_deviation,
-        "electric_pressure_rise_Pa": electric.scalars.get("electric_pressure_rise_Pa", float("nan")),
-        "current_A_m": current,
-        "electrical_power_W_m": power,
-        "hydraulic_power_W_m": q0 * dp0 / 4.0,
-        "efficiency_matched": (q0 * dp0 / (4.0 * power)) if power > 0 else 0.0,
-        "electric_reynolds": abs(pc.mean_velocity) / drift if drift > 0 else float("inf"),
-        "coupling": case.flow.coupling,
-        "flow_state": "steady",
-    }
-    scalars["reynolds_height"] = _reynolds(case, q0)
+    scalars = point_scalars(case, problem, voltage, dp0, q0, pc.mean_velocity, pc.linearity_deviation, electric,
+                            current, power, q0 * dp0 / 4.0, (q0 * dp0 / (4.0 * power)) if power > 0 else 0.0,
+                            case.flow.coupling)
+    scalars["flow_state"] = "steady"
     # With one-way coupling the charge ignores the flow, so the mechanical power f·u can exceed the
     # electrical power VI once the flow outruns the ion drift (the ratio of the two is ~Re_E):
     # flag the point rather than report an efficiency that violates energy conservation.
@@ -110,10 +93,36 @@ def pair_pump_point(problem, case, voltage: float, model, state=None, log=None) 
                      characteristic_samples=samples)
 
 
+def point_scalars(case, problem, voltage, dp0, q0, mean_velocity, linearity_deviation, electric, current, power,
+                  hydraulic_power, efficiency, coupling) -> dict:
+    """The record of a pump point that every coupling mode reports (SI per pair, per unit depth): the
+    voltage [kV], Δp₀ [Pa], Q₀ [m²/s and mL/min per pair], the bulk velocity, Re with the liquid's density,
+    the linearity deviation, the electric pressure, current [A/m], electrical and hydraulic power [W/m],
+    the efficiency, Re_E = U₀/(KV/G) and the coupling; each mode adds its own keys to it."""
+    geom = problem.geometry
+    drift = case.liquid.mobility_m2_Vs * voltage / geom.gap
+    return {
+        "voltage_kV": voltage / KV,
+        "blocked_pressure_rise_Pa": dp0,
+        "free_flow_rate_m2_s": q0,
+        "free_flow_rate_per_pair_mL_min": q0 * geom.depth / ML_PER_MIN,
+        "mean_velocity_m_s": mean_velocity,
+        "reynolds_height": _reynolds(case, q0),
+        "linearity_deviation": linearity_deviation,
+        "electric_pressure_rise_Pa": electric.scalars.get("electric_pressure_rise_Pa", float("nan")),
+        "current_A_m": current,
+        "electrical_power_W_m": power,
+        "hydraulic_power_W_m": hydraulic_power,
+        "efficiency_matched": efficiency,
+        "electric_reynolds": abs(mean_velocity) / drift if drift > 0 else float("inf"),
+        "coupling": coupling,
+    }
+
+
 def _sample(branch, flow_rate, pressure_rise, power, current, flow_state, average=None) -> dict:
     """One point of the Δp(Q) characteristic of a pair (SI per unit depth: m²/s, Pa, W/m, A/m).
 
-    A time-averaged state (``average``, a ``coupled.transient.TimeAverage`` of its Q for the free state
+    A time-averaged state (``average``, a ``numerics.solvers.bdf.TimeAverage`` of its Q for the free state
     and its Δp otherwise) adds the RMS fluctuation, the 95 % half-width of the mean and the window [s]."""
     out = {"branch": branch, "flow_rate_m2_s": float(flow_rate), "pressure_rise_Pa": float(pressure_rise),
            "electrical_power_W_m": float(power), "current_A_m": float(current), "flow_state": flow_state}
@@ -194,33 +203,19 @@ def coupled_pump_point(problem, case, voltage: float, model, state=None, log=Non
                             pressure_rises=rises, flow_rates=rates, linearity_deviation=dev,
                             mean_velocity=q0 / h, reynolds=_reynolds(case, q0),
                             free_flow=flow_solution(free), blocked_flow=flow_solution(blocked))
-    geom = problem.geometry
     p_el = loaded.power["electric_power_W_m"]
     p_hyd = loaded.flow_rate * loaded.pressure_rise
-    drift = liq.mobility_m2_Vs * voltage / geom.gap
-    scalars = {
-        "voltage_kV": voltage / KV,
-        "blocked_pressure_rise_Pa": dp0,
-        "free_flow_rate_m2_s": q0,
-        "free_flow_rate_per_pair_mL_min": q0 * geom.depth / ML_PER_MIN,
+    scalars = point_scalars(case, problem, voltage, dp0, q0, q0 / h, dev, electric, loaded.power["emitter_current_A_m"],
+                            p_el, p_hyd, p_hyd / p_el if p_el > 0 else 0.0, "two_way")
+    scalars.update({
         "loaded_flow_rate_m2_s": loaded.flow_rate,
         "loaded_pressure_rise_Pa": loaded.pressure_rise,
-        "mean_velocity_m_s": q0 / h,
-        "reynolds_height": _reynolds(case, q0),
-        "linearity_deviation": dev,
         "characteristic_linearity_deviation": dev_all,
-        "electric_pressure_rise_Pa": electric.scalars.get("electric_pressure_rise_Pa", float("nan")),
-        "current_A_m": loaded.power["emitter_current_A_m"],
         "current_free_A_m": free.power["emitter_current_A_m"],
         "current_blocked_A_m": blocked.power["emitter_current_A_m"],
-        "electrical_power_W_m": p_el,
-        "hydraulic_power_W_m": p_hyd,
-        "efficiency_matched": p_hyd / p_el if p_el > 0 else 0.0,
-        "electric_reynolds": abs(q0 / h) / drift if drift > 0 else float("inf"),
         "energy_identity_residual": max(st.power["energy_identity_residual"] for st in states.values()),
-        "coupling": "two_way",
         "one_way_adequate": True,
-    }
+    })
     for name, st in states.items():
         scalars[f"{name}_flow_state"] = st.flow_state
         scalars[f"{name}_growth_rate_1_s"] = st.growth_rate

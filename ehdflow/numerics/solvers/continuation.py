@@ -11,18 +11,23 @@ from __future__ import annotations
 import numpy as np
 
 
-def parameter_tangent(system, x, p, linear, rtol=1e-6):
-    """dx/dp [unknown per parameter unit] of the steady branch of ``system`` through ``x`` at ``p``:
-    J t = −∂R/∂p.
+def parameter_tangent(system, x, p, linear, rtol=1e-6, dR_dq=None):
+    """dx/dq [unknown per parameter unit] of the steady branch of ``system`` through ``x`` at ``p``:
+    J t = −∂R/∂q.
 
-    ∂R/∂p by a forward difference of relative size 1e-6 (the coupled pair's R is linear in its
-    voltage through the electrode potentials and the injection law); the solve reuses ``linear``'s
-    factors (a ``sparse.ReusedFactorisation``)."""
+    By default q is the system's parameter p and ∂R/∂p a forward difference of relative size 1e-6
+    (the coupled pair's R is linear in its voltage through the electrode potentials and the
+    injection law); ``dR_dq`` gives ∂R/∂q of another parameter instead (e.g. a closure target).
+    The solve reuses ``linear``'s factors (a ``sparse.ReusedFactorisation``)."""
     R0, J = system.evaluate(x, p)
-    dp = 1e-6 * abs(p) if p else 1e-3
-    R1, _ = system.evaluate(x, p + dp, jacobian=False)
+    if dR_dq is None:
+        dp = 1e-6 * abs(p) if p else 1e-3
+        R1, _ = system.evaluate(x, p + dp, jacobian=False)
+        rhs = -(R1 - R0) / dp
+    else:
+        rhs = 0.0 - np.asarray(dR_dq, float)     # −∂R/∂q (0.0 − keeps the zeros positive)
     scales = system.scales(p)
-    return linear.solve(J, -(R1 - R0) / dp, 1.0 / scales, system.unknown_scales(p, x), rtol=rtol)
+    return linear.solve(J, rhs, 1.0 / scales, system.unknown_scales(p, x), rtol=rtol)
 
 
 def secant(p0, x0, p1, x1, p):

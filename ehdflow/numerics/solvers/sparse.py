@@ -2,7 +2,7 @@
 
 ``lu(A)`` is the plain SuperLU factorisation (COLAMD column ordering) of a
 matrix; ``factorize(A, solver, row_scale, col_scale)`` returns an object with
-``solve(b)`` from the registry ``SOLVERS``:
+``solve(b)`` from the registry (``solver_names()``):
 
 - ``"superlu"``: scipy's SuperLU (always available);
 - ``"pardiso"``: Intel MKL PARDISO through the optional ``pypardiso`` package
@@ -35,7 +35,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-#: the names ``factorize`` accepts: "auto" and the registered direct solvers (``register``)
+#: the built-in names ``factorize`` accepts; ``solver_names()`` adds the registered ones
 SOLVERS = ("auto", "superlu", "pardiso")
 
 
@@ -64,8 +64,8 @@ class _Pardiso:
 
 
 def resolve(solver: str) -> str:
-    if solver not in SOLVERS:
-        raise ValueError(f"linear solver must be one of {SOLVERS}, not {solver!r}")
+    if solver not in solver_names():
+        raise ValueError(f"linear solver must be one of {solver_names()}, not {solver!r}")
     if solver == "auto":
         return "superlu"
     return solver
@@ -93,15 +93,27 @@ def lu(A):
 _DIRECT = {"superlu": lu, "pardiso": _Pardiso}
 
 
+def solver_names() -> tuple:
+    """The names ``factorize`` accepts: "auto" and every direct solver, built in or registered."""
+    return ("auto", *_DIRECT)
+
+
 def register(name: str, factor) -> None:
     """Add a direct solver: ``factor(A)`` returns an object whose ``solve(b)`` gives A⁻¹b. It is then a
-    valid ``solver`` of ``factorize``, ``ReusedFactorisation`` and the eigenvalue searches."""
-    global SOLVERS
-    if not name or name == "auto":
-        raise ValueError(f"a direct solver needs a name other than 'auto', not {name!r}")
+    valid ``solver`` of ``factorize``, ``ReusedFactorisation`` and the eigenvalue searches (in this
+    process: worker processes of a sweep register their own). The built-in names cannot be replaced."""
+    if not isinstance(name, str) or not name or name in SOLVERS:
+        raise ValueError(f"a direct solver needs a new name, not one of {SOLVERS} or empty: {name!r}")
+    if not callable(factor):
+        raise ValueError(f"direct solver {name!r}: factor must be callable (A -> object with .solve(b))")
     _DIRECT[name] = factor
-    if name not in SOLVERS:
-        SOLVERS = (*SOLVERS, name)
+
+
+def unregister(name: str) -> None:
+    """Remove a solver added by ``register`` (the built-in ones stay)."""
+    if name in SOLVERS:
+        raise ValueError(f"the built-in direct solver {name!r} cannot be removed")
+    _DIRECT.pop(name, None)
 
 
 def factorize(A, solver: str = "auto", row_scale=None, col_scale=None):

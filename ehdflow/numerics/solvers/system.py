@@ -60,5 +60,6 @@ class TimeDependentSystem(NonlinearSystem, Protocol):
 
 def check_system(system, protocol=SteadySystem) -> list[str]:
     """The names of ``protocol``'s members that ``system`` lacks (empty when it implements it)."""
-    names = [n for n in dir(protocol) if not n.startswith("_")] + list(getattr(protocol, "__annotations__", {}))
+    names = [n for n in dir(protocol) if not n.startswith("_")]
+    names += [n for cls in protocol.__mro__ for n in vars(cls).get("__annotations__", {})]   # not inherited
     return sorted({n for n in names if not hasattr(system, n)})
