@@ -1,5 +1,7 @@
 """Grid geometry: centres, distances, periodic wrap, grading, nested refinement."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -42,3 +44,43 @@ def test_bad_faces_rejected():
     with pytest.raises(ValueError, match="grid faces xf .*strictly increasing") as exc:
         StructuredGrid(np.array([0.0, 1.0, 0.5]), np.array([0.0, 1.0]))
     assert not isinstance(exc.value, CaseError)   # numerics raise plain errors; the model layer names case keys
+
+
+def test_graded_faces_resolve_a_layer_at_its_own_size_and_growth():
+    """A layer (point, h, growth) sets the first cells beside its point to h, growing by its own ratio."""
+    bp = [0.0, 35e-6, 1e-3]
+    f = graded_faces(bp, [0.0, 35e-6, 1e-3], 10e-6, 100e-6, growth=1.15, layers=[(35e-6, 0.5e-6, 1.15)])
+    i = int(np.argmin(np.abs(f - 35e-6)))
+    above, below = f[i + 1] - f[i], f[i] - f[i - 1]
+    assert above == pytest.approx(0.5e-6, rel=0.1) and below == pytest.approx(0.5e-6, rel=0.1)
+    h = np.diff(f)
+    assert np.max(h[1:] / h[:-1]) < 1.25 and np.min(h[1:] / h[:-1]) > 1 / 1.25
+    plain = graded_faces(bp, [0.0, 35e-6, 1e-3], 10e-6, 100e-6, growth=1.15)
+    assert f.size > plain.size + 20                           # about ln(10/0.5)/ln(1.15) ≈ 21 cells per side
+    with pytest.raises(ValueError, match="layer at"):
+        graded_faces(bp, [0.0], 10e-6, 100e-6, layers=[(35e-6, 0.0, 1.15)])
+
+
+def test_injection_layer_grid_follows_the_gap_and_C():
+    """grid.injection_layer_cells puts x*/cells (x* = 9 d/(16 C²)) normal to the emitter's top and side faces."""
+    from ehdflow.config.case import load_case
+    from ehdflow.domain.geometry import injection_layer_thickness
+    from ehdflow.domain.problem import build_problem
+
+    case_file = Path(__file__).resolve().parents[1] / "cases" / "paper_pump_curve.toml"
+    assert injection_layer_thickness(1.2e-3, 10.0) == pytest.approx(6.75e-6)
+    for C, cells in ((10.0, 8.0), (5.0, 4.0)):
+        p = build_problem(load_case(case_file, [f"grid.injection_layer_cells={cells}",
+                                                f"charge.injection_strength_C={C}"]))
+        g, em = p.grid, p.geometry.electrodes[0]
+        h = 9 * 1.2e-3 / (16 * C ** 2) / cells
+        j = int(np.argmin(np.abs(g.yf - em.thickness)))
+        assert g.yf[j] == pytest.approx(em.thickness, abs=1e-12)
+        assert g.yf[j + 1] - g.yf[j] == pytest.approx(h, rel=0.1)
+        for edge in (em.x0, em.x1):
+            i = int(np.argmin(np.abs(g.xf - edge)))
+            assert g.xf[i + 1] - g.xf[i] == pytest.approx(h, rel=0.1)
+    off = build_problem(load_case(case_file)).grid
+    assert off.shape == (169, 33)                             # 0 (the default): the grid of before
+    with pytest.raises(CaseError, match="grid.injection_layer_cells"):
+        build_problem(load_case(case_file, ["grid.injection_layer_cells=8", "charge.injection_law='schottky'"]))

@@ -59,6 +59,11 @@ class GridSection:
                              "faces, where the Coulomb force of the gap drives a thin wall jet "
                              "(docs/grid_convergence.md); 0: h_min_mm", lo=0.0, hi=10.0)
     h_max_mm: float = meta(0.1, "mm", "largest cell size", lo=1e-5, hi=10.0)
+    injection_layer_cells: float = meta(0.0, "", "cells across the injection layer at the emitter's faces, where "
+                                        "the injected density falls from q0 within x* = 9 d/(16 C^2) (6.75 um for "
+                                        "the 1.2 mm pump at C = 10): the first cell normal to the emitter's faces "
+                                        "is x*/cells, growing by 1.15 per cell (docs/grid_convergence.md); "
+                                        "constant injection law only; 0: no layer grading", lo=0.0, hi=100.0)
     growth: float = meta(1.15, "", "cell-to-cell growth ratio away from edges", lo=1.0, hi=2.0)
     refine: int = meta(0, "", "number of uniform 2× refinements applied to the graded grid", lo=0, hi=6)
     max_cells: int = meta(4_000_000, "", "largest grid a run may build (cells, refinements included); a finer "

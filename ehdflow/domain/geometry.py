@@ -245,13 +245,31 @@ def check_grid_budget(cells: int, max_cells: int, flow: bool = False, available:
                         how)
 
 
+#: cell-to-cell growth away from an emitter face in its injection layer
+INJECTION_GROWTH = 1.15
+
+
+def injection_layer_thickness(gap: float, strength_C: float) -> float:
+    """Thickness [m] of the injection layer at an emitter injecting q₀ = C ε V/d² (``gap`` d [m]).
+
+    In the planar space-charge problem with the injected density q₀ held at the emitter, j = K q E and
+    ε dE/dx = q give E² = E₀² + 2 j x/(ε K): the density falls as q₀ (1 + x/x*)^(−1/2) with
+    x* = ε E₀/(2 q₀). With the current near its space-charge limit j ≈ 9 ε K V²/(8 d³) and E₀ = j/(K q₀),
+    x* = 9 d/(16 C²): 6.75 µm for the 1.2 mm pump at C = 10, independent of the voltage. (A weak
+    injector, C ≲ 1, has no such layer: x* then exceeds the gap.)"""
+    return 9.0 * gap / (16.0 * strength_C ** 2)
+
+
 def pair_grid(geom: PairGeometry, h_min: float, h_max: float, growth: float,
               refine: int = 0, periodic: bool = True, max_cells: int | None = None,
-              flow: bool = False, h_min_y: float | None = None) -> StructuredGrid:
+              flow: bool = False, h_min_y: float | None = None, h_injection: float = 0.0) -> StructuredGrid:
     """Graded grid of the pair cell: faces at every electrode edge, refined towards them.
 
     Cells grow from ``h_min`` [m] at the electrode edges (x) and from ``h_min_y`` (default
-    ``h_min``) at the walls and the electrodes' faces (y) to ``h_max``.
+    ``h_min``) at the walls and the electrodes' faces (y) to ``h_max``. With ``h_injection`` > 0 [m]
+    the cells normal to the emitter's faces (its top face in y, its side faces in x; the wall under a
+    flush emitter) start at that size and grow by 1.15 per cell: the injection layer
+    (``injection_layer_thickness``).
 
     A multi-pair cell gets the one-pair x faces repeated ``pairs_per_cell``
     times (identical cells in every pair). With ``max_cells`` the size of the
@@ -271,12 +289,20 @@ def pair_grid(geom: PairGeometry, h_min: float, h_max: float, growth: float,
             ys.append(y)
             refine_y.append(y)
     h_min_y = h_min if h_min_y is None else h_min_y
+    layers_x, layers_y = [], []
+    for e in geom.electrodes[:2]:
+        if h_injection > 0 and e.tag == EMITTER:
+            if h_injection < h_min:
+                layers_x += [(e.x0, h_injection, INJECTION_GROWTH), (e.x1, h_injection, INJECTION_GROWTH)]
+            y = e.thickness if e.wall == "bottom" else geom.height - e.thickness
+            if h_injection < h_min_y:
+                layers_y.append((y, h_injection, INJECTION_GROWTH))
     if max_cells is not None and max(geom.length / h_min, geom.height / h_min_y) > max_cells:  # one row too long
         check_grid_budget(int(max(geom.length / h_min, geom.height / h_min_y)), max_cells, flow)
-    xf = graded_faces(xs, refine_x, h_min, h_max, growth)
+    xf = graded_faces(xs, refine_x, h_min, h_max, growth, layers=layers_x)
     if n_pairs > 1:
         xf = np.concatenate([xf[:-1] + k * L1 for k in range(n_pairs)] + [[geom.length]])
-    yf = graded_faces(ys, refine_y, h_min_y, h_max, growth)
+    yf = graded_faces(ys, refine_y, h_min_y, h_max, growth, layers=layers_y)
     if max_cells is not None:
         check_grid_budget((len(xf) - 1) * (len(yf) - 1) * 4 ** int(refine), max_cells, flow)
     grid = StructuredGrid(xf, yf, periodic)

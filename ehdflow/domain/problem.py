@@ -16,6 +16,7 @@ from ehdflow.domain.geometry import (
     build_pair_geometry,
     check_gap_resolution,
     check_peak_distance,
+    injection_layer_thickness,
     pair_grid,
     tag_grid,
 )
@@ -80,6 +81,27 @@ def per_pair(problem, values: dict) -> dict:
     return {k: (v / n if k.endswith(EXTENSIVE_SUFFIXES) else v) for k, v in values.items()}
 
 
+#: charge models that inject at the emitter (their injection layer is what ``grid.injection_layer_cells`` resolves)
+INJECTING_MODELS = ("unipolar_injection", "injection_conduction")
+
+
+def injection_cell(case: Case, geom) -> float:
+    """The first cell size [m] normal to the emitter's faces from ``grid.injection_layer_cells`` (0: none).
+
+    The injection layer's thickness is ``injection_layer_thickness`` of the gap and the constant law's C;
+    a model without injection has no layer (0)."""
+    cells = case.grid.injection_layer_cells
+    if cells <= 0 or case.electric.model not in INJECTING_MODELS:
+        return 0.0
+    ch = case.charge
+    if ch.injection_law != "constant" or ch.q0_C_m3 > 0:
+        from ehdflow.errors import CaseError
+
+        raise CaseError("grid.injection_layer_cells", cells, "0 unless [charge] injection_law = 'constant' with "
+                        "injection_strength_C (q0_C_m3 = 0)", "the layer thickness 9 d/(16 C^2) needs C")
+    return injection_layer_thickness(geom.gap, ch.injection_strength_C) / cells
+
+
 def build_problem(case: Case, refine_extra: int = 0) -> PairProblem:
     """Lay out the pair cell of ``case`` on its graded grid and tag the electrodes."""
     geom = build_pair_geometry(case.geometry)
@@ -91,7 +113,8 @@ def build_problem(case: Case, refine_extra: int = 0) -> PairProblem:
             raise CaseError(f"grid.{key}", value, f"<= grid.h_max_mm = {g.h_max_mm:g} mm"
                             + (" (0: h_min_mm)" if key == "h_min_y_mm" else ""))
     grid = pair_grid(geom, g.h_min_mm * MM, g.h_max_mm * MM, g.growth, g.refine + refine_extra, g.periodic,
-                     max_cells=g.max_cells, flow=case.flow.enabled, h_min_y=(g.h_min_y_mm or g.h_min_mm) * MM)
+                     max_cells=g.max_cells, flow=case.flow.enabled, h_min_y=(g.h_min_y_mm or g.h_min_mm) * MM,
+                     h_injection=injection_cell(case, geom))
     check_gap_resolution(geom, grid)
     check_peak_distance(geom, case.output.peak_field_distance_mm * MM, g.h_min_mm * MM)
     tags = tag_grid(geom, grid)

@@ -114,14 +114,17 @@ def _split(f: np.ndarray, factor: int) -> np.ndarray:
     return np.append(inner, f[-1])
 
 
-def graded_faces(breakpoints, refine_at, h_min: float, h_max: float, growth: float = 1.15) -> np.ndarray:
+def graded_faces(breakpoints, refine_at, h_min: float, h_max: float, growth: float = 1.15,
+                 layers=()) -> np.ndarray:
     """Faces on [breakpoints[0], breakpoints[-1]] graded towards the points ``refine_at``.
 
     Every breakpoint is a face. The target spacing is
     ``h(x) = min(h_max, h_min + (growth - 1) * d(x))`` with ``d`` the distance to
     the nearest refinement point, i.e. cell sizes grow by about ``growth`` per
-    cell away from electrode edges. Within each segment faces equidistribute
-    ``∫ dx / h``. Lengths in metres.
+    cell away from electrode edges. ``layers``: further (point, h, growth) triples, each lowering the
+    target spacing to ``h + (growth - 1) |x − point|`` near its point (a thin physical layer, e.g. the
+    injection layer at an emitter face). Within each segment faces equidistribute ``∫ dx / h``.
+    Lengths in metres.
     """
     bp = np.unique(np.asarray(breakpoints, dtype=float))
     pts = np.asarray(refine_at, dtype=float)
@@ -129,11 +132,20 @@ def graded_faces(breakpoints, refine_at, h_min: float, h_max: float, growth: flo
         raise ValueError(f"graded faces: h_min = {h_min!r} is invalid: allowed 0 < h_min <= h_max = {h_max}")
     if not (1.0 <= growth <= 2.0):
         raise ValueError(f"graded faces: growth = {growth!r} is invalid: allowed 1.0 to 2.0")
+    for point, h_layer, g_layer in layers:
+        if not (0 < h_layer <= h_max) or not (1.0 <= g_layer <= 2.0):
+            raise ValueError(f"graded faces: layer at {point!r} with h = {h_layer!r}, growth = {g_layer!r} is "
+                             f"invalid: allowed 0 < h <= h_max = {h_max} and growth 1.0 to 2.0")
     faces = [bp[:1]]
     for a, b in zip(bp[:-1], bp[1:]):
         s = np.linspace(a, b, 2001)
+        if layers:                                  # sample each layer at a quarter of its cell size
+            near = [p + hl * 0.25 * np.arange(-400, 401) for p, hl, _ in layers]
+            s = np.unique(np.clip(np.concatenate([s, *near]), a, b))
         d = np.min(np.abs(s[:, None] - pts[None, :]), axis=1) if pts.size else np.full_like(s, np.inf)
         h = np.minimum(h_max, h_min + (growth - 1.0) * d)
+        for point, h_layer, g_layer in layers:
+            h = np.minimum(h, h_layer + (g_layer - 1.0) * np.abs(s - point))
         inv = 1.0 / h
         cum = np.concatenate([[0.0], np.cumsum(0.5 * (inv[1:] + inv[:-1]) * np.diff(s))])
         n = max(1, int(np.ceil(cum[-1] - 1e-9)))
