@@ -83,3 +83,36 @@ def test_finite_injection_strength(C):
     assert abs(e["dp"]) < 5e-3, e
     assert e["phi"] < 5e-3, e
     assert e["qmin"] >= 0.0
+
+
+def _graded_errors(C, h_first, h_max=1e-4):
+    """Plate errors on faces graded from ``h_first`` at the injector (growth 1.15) to ``h_max``."""
+    from ehdflow.numerics.grid import graded_faces
+
+    case = _case(C)
+    eps = case.liquid.permittivity_rel * epsilon_0
+    yf = graded_faces([0.0, D_GAP], [0.0, D_GAP], h_max, h_max, 1.15, layers=[(0.0, h_first, 1.15)])
+    p = plate_problem(yf.size - 1, D_GAP, yf=yf)
+    r = get_model("unipolar_injection").solve(p, case, V)
+    ex = PlateInjection(C, D_GAP, V, eps, case.liquid.mobility_m2_Vs)
+    width = p.grid.length
+    return (r.currents["collector"] / width / ex.current_density - 1,
+            r.scalars["force_y_N_m"] / width / ex.pressure_rise - 1, yf.size - 1)
+
+
+def test_injection_layer_grading_resolves_the_strong_injector():
+    """C = 10: the density falls from q0 within x* = j d/(2C²) ≈ 5 µm (``injection_layer_thickness`` takes
+    j = 9/8). Measured on 100 µm bulk cells (upwind, so J keeps its first-order bulk error of ~3.5 %): 10 µm
+    cells at the injector give J −5.6 % and the pressure rise +1.1 %; grading to x*/8 gives 3.6 % and 0.14 %
+    with 16 more cells, x*/32 3.4 % and 0.07 %: the layer's share of the error is gone at x*/8."""
+    from ehdflow.domain.geometry import injection_layer_thickness
+
+    C = 10.0
+    xs = injection_layer_thickness(D_GAP, C)
+    assert xs / D_GAP == pytest.approx(9 / 16 / C ** 2)
+    coarse = _graded_errors(C, 1e-5)
+    layer = _graded_errors(C, xs / 8)
+    fine = _graded_errors(C, xs / 32)
+    assert abs(coarse[1]) > 5 * abs(layer[1]) and abs(layer[1]) < 3e-3
+    assert abs(coarse[0]) - abs(layer[0]) > 0.015            # the layer's share of the current error
+    assert abs(fine[0] - layer[0]) < 2e-3 and abs(fine[1] - layer[1]) < 2e-3
