@@ -80,12 +80,23 @@ class Case:
         blob = json.dumps({"config": config, "version": __version__}, sort_keys=True)
         return hashlib.sha256(blob.encode()).hexdigest()
 
+    @property
+    def folder(self) -> Path | None:
+        """The folder of the case file that file keys are relative to (None for a case built without a file)."""
+        return Path(self.source).resolve().parent if self.source else None
+
+    def path_of(self, spelled: str) -> Path:
+        """The file a file key of this case names (e.g. ``pump.grid_band_file``): ``spelled`` as given when it
+        is absolute, else relative to the case file's folder (the working directory for a case without a file),
+        as ``geometry.file`` is read."""
+        path = Path(spelled)
+        return path if path.is_absolute() else (self.folder or Path.cwd()) / path
+
     def replace(self, section: str, **changes) -> "Case":
         """A copy with some keys of one section changed (checked like --set)."""
         raw = self.to_dict()
         raw[section].update(changes)
-        base = Path(self.source).resolve().parent if self.source else None
-        return case_from_dict(raw, source=self.source, base_dir=base)
+        return case_from_dict(raw, source=self.source, base_dir=self.folder)
 
 
 def case_from_dict(raw: dict, source: str = "", base_dir: Path | None = None) -> Case:

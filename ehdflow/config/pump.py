@@ -35,6 +35,12 @@ class PumpSection:
                                 "rigid-wall simulation for wall deformation and losses), × C, or unchanged")
     grid_study: bool = meta(False, doc="also solve on two coarser grids and report Richardson extrapolation and "
                                        "the grid convergence index per point")
+    grid_band_file: str = meta("", doc="stored grid study (JSON, path relative to the case file, written by "
+                               "ehdflow.pump.grid_band.write_grid_band_file) whose relative Δp₀ and Q₀ bands, "
+                               "interpolated in V, every pump_curve.csv row carries as its grid band when the run's "
+                               "[grid] equals the study's and grid_study is off; \"\": none. The file holds "
+                               "relative bands >= 0 at strictly increasing voltages in [0, 100] kV "
+                               "(docs/pump_curves.md)")
     characteristic_points: int = meta(5, "", "points of the Δp(Q) characteristic per voltage, free and blocked "
                                       "included (two-way: prescribed mean flows Q₀·k/(n−1), plus Q₀/2 when n is "
                                       "even; one-way: the flow solve's equally spaced loads)", lo=3, hi=12)
