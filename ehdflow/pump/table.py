@@ -39,10 +39,17 @@ MAX_PRESSURE_PA = 1e9
 MAX_FLOW_ML_MIN = 1e9
 EQ8_LABEL = "paper eq. 8 fallback, P = 2.152 V² − 2.031 V (fitted for the 1.2 mm pump; gap-independent)"
 CSV_COLUMNS = ("voltage_kV", "pressure_Pa", "flow_rate_mL_min")
-#: the columns ehdflow's pump_curve.csv puts first
+#: the statistical interval of a time-averaged row (``ehdflow.pump.curve.interval_columns``): 95 % half-widths
+#: of the mean of Δp₀ and Q₀, in the units and scaling of ``pressure_Pa`` and ``flow_rate_mL_min``
+INTERVAL_COLUMNS = ("dp0_ci95_Pa", "Q0_ci95_mL_min")
+#: the grid band of every row (``ehdflow.pump.grid_band``): half-widths of ``pressure_Pa`` and
+#: ``flow_rate_mL_min`` and where they came from
+GRID_BAND_COLUMNS = ("dp0_grid_band_Pa", "Q0_grid_band_mL_min", "grid_band_source")
+#: the columns ehdflow's pump_curve.csv puts first (each band beside the statistical interval)
 FIRST_COLUMNS = ["voltage_kV", "pressure_Pa", "flow_rate_mL_min", "current_uA", "pressure_per_pair_Pa",
                  "flow_rate_per_pair_mL_min", "current_per_pair_uA", "breakdown_margin", "breakdown_verdict",
-                 "gap_mm"]
+                 "gap_mm", INTERVAL_COLUMNS[0], GRID_BAND_COLUMNS[0], INTERVAL_COLUMNS[1], GRID_BAND_COLUMNS[1],
+                 GRID_BAND_COLUMNS[2]]
 _GAP_IN_NAME = re.compile(r"gap[_-]?(\d+(?:\.\d+)?)")
 
 
