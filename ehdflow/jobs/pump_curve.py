@@ -43,6 +43,7 @@ def pump_curve_tasks(paths, out, overrides=(), progress: bool = False, points=No
     ``out/<stem>/<label>`` (or ``out/<label>`` for one case).
     """
     from ehdflow.config.case import load_case
+    from ehdflow.pump.grid_band import stored_grid_study
 
     out = Path(out)
     points = list(points) if points else [("", [])]
@@ -54,8 +55,10 @@ def pump_curve_tasks(paths, out, overrides=(), progress: bool = False, points=No
             ov = list(overrides) + list(extra)
             case = load_case(path, ov)
             case.pump.voltages()  # a bad sweep is a CaseError here (exit 2), not a failed task
+            study = stored_grid_study(case)  # so is a bad pump.grid_band_file
             name = stem if not label else (label if len(paths) == 1 else f"{stem}/{label}")
-            key = task_key(case.input_hash(), "pump-curve")
+            # a changed stored grid study rewrites the curve's files (the points come from the point cache)
+            key = task_key(case.input_hash(), "pump-curve", *([study.sha256] if study else []))
             tasks.append(Task(key, name, {"case": str(Path(path).resolve()), "overrides": ov,
                                           "out": str((out / name) if many else out), "label": name,
                                           "progress": bool(progress), "input_hash": case.input_hash()}))

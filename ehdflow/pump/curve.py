@@ -20,13 +20,16 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
+from ehdflow.config.schema import section_dict
 from ehdflow.config.units import KV, ML_PER_MIN, MM, UA
 from ehdflow.domain.problem import build_problem
 from ehdflow.electric.registry import get_model
 from ehdflow.numerics.gci import grid_convergence
+from ehdflow.pump.grid_band import grid_band_columns, stored_grid_study
 from ehdflow.pump.operating import operating_columns
 from ehdflow.pump.pair import pair_pump_point
 from ehdflow.pump.scaling import PumpScaling, scale_to_pump
+from ehdflow.pump.table import INTERVAL_COLUMNS
 from ehdflow.sweep.cache import PointCache
 from ehdflow.sweep.task import task_key
 
@@ -142,11 +145,16 @@ def compute_levels(case, levels, cache_dir=None, log=None, progress=None, detail
     return out
 
 
-def pump_rows(case, per_level, breakdown=None) -> list[dict]:
+def pump_rows(case, per_level, breakdown=None, study=None) -> list[dict]:
     """Rows of pump_curve.csv from ``compute_levels``'s records: each finest-grid record (``point_record``) with
     the pump values after scaling, the case's electrode gap ``gap_mm``, the grid uncertainty (three levels),
-    the operating point on the ``[load]`` and, with ``breakdown`` (``check_breakdown(case, V)``), the margin
-    and verdict."""
+    the statistical interval of a time-averaged Δp₀ and Q₀ (``interval_columns``), the grid band
+    (``ehdflow.pump.grid_band``: this run's grid study, else the stored ``study``, by default the one the case
+    names in ``pump.grid_band_file``), the operating point on the ``[load]`` and, with ``breakdown``
+    (``check_breakdown(case, V)``), the margin and verdict."""
+    if study is None:
+        study = stored_grid_study(case)
+    grid = section_dict(case.grid)
     scaling = PumpScaling.from_case(case)
     levels = sorted(per_level)
     fine = per_level[levels[-1]]
@@ -170,6 +178,8 @@ def pump_rows(case, per_level, breakdown=None) -> list[dict]:
                 row[f"{name}_band_{'Pa' if name == 'pressure' else 'mL_min'}"] = g.band * abs(factor)
                 row[f"{name}_richardson_{'Pa' if name == 'pressure' else 'mL_min'}"] = g.extrapolated * factor
                 row[f"{name}_observed_order"] = g.order
+        row.update(interval_columns(rec, row))
+        row.update(grid_band_columns(row, study, grid))
         row.update(operating_columns(case, rec))
         if breakdown is not None:
             verdict, margin, _ = breakdown(case, rec["voltage_kV"] * KV)
@@ -201,15 +211,29 @@ def pump_curve(case, out=None, cache_dir=None, breakdown=None, progress=None, de
     the API (``ehdflow.pump_curve``) and examples/pump_curve.py all compute their curve here.
     """
     t0 = time.perf_counter()
+    study = stored_grid_study(case)  # a bad pump.grid_band_file is a CaseError before any solve
     levels = [0, 1, 2] if case.pump.grid_study else [0]
     per_level = compute_levels(case, levels, cache_dir, log=log, progress=progress, detail=detail)
-    rows = pump_rows(case, per_level, breakdown)
+    rows = pump_rows(case, per_level, breakdown, study)
     summary = None
     if out is not None:
         from ehdflow.pump.report import write_curve
 
-        summary = write_curve(out, case, rows, time.perf_counter() - t0)
+        summary = write_curve(out, case, rows, time.perf_counter() - t0, study)
     return CurveRun(rows, per_level, summary)
+
+
+def interval_columns(rec, row) -> dict:
+    """The 95 % half-width of the mean of a time-averaged Δp₀ (the blocked state) and Q₀ (the free state), in
+    the units and scaling of the row's ``pressure_Pa`` and ``flow_rate_mL_min``: ``dp0_ci95_Pa``,
+    ``Q0_ci95_mL_min`` (None, an empty cell, for a steady state)."""
+    samples = {c.get("branch"): c for c in rec.get("characteristic") or []}
+    ci_p = samples.get("blocked", {}).get("pressure_rise_per_pair_Pa_ci95")
+    ci_q = samples.get("free", {}).get("flow_rate_per_pair_mL_min_ci95")
+    per_p, per_q = rec["pressure_per_pair_Pa"], rec["flow_rate_per_pair_mL_min"]
+    dp0, q0 = INTERVAL_COLUMNS
+    return {dp0: None if ci_p is None or not per_p else ci_p * abs(row["pressure_Pa"] / per_p),
+            q0: None if ci_q is None or not per_q else ci_q * abs(row["flow_rate_mL_min"] / per_q)}
 
 
 def _average_columns(sample, depth) -> dict:

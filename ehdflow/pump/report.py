@@ -8,11 +8,23 @@ import numpy as np
 
 from ehdflow._version import __version__
 from ehdflow.config.paper import PAPER_EQ8, PAPER_EQ9
+from ehdflow.config.schema import section_dict
 from ehdflow.io.atomic import write_json_atomic, write_text_atomic
 from ehdflow.io.figures import new_figure, outside_legend, save_figure, series_label
 from ehdflow.pump.fit import fit_quadratic
+from ehdflow.pump.grid_band import (
+    BEYOND,
+    DP0_COLUMN,
+    GRID_DIFFERS,
+    NOT_ESTIMATED,
+    OWN_STUDY,
+    Q0_COLUMN,
+    SOURCE_COLUMN,
+    stored_grid_study,
+    uncertainty_summary,
+)
 from ehdflow.pump.scaling import PumpScaling
-from ehdflow.pump.table import paper_flow_rate_mL_min, paper_pressure_Pa, pump_curve_csv_text
+from ehdflow.pump.table import INTERVAL_COLUMNS, paper_flow_rate_mL_min, paper_pressure_Pa, pump_curve_csv_text
 
 #: efficiency above this is outside the model's validity (energy is not conserved by the one-way estimate)
 EFFICIENCY_LIMIT = 1.0
@@ -89,22 +101,22 @@ def is_paper_pump(case) -> bool:
     return True
 
 
-def curve_summary(case, rows, wall_time: float) -> dict:
+def curve_summary(case, rows, wall_time: float, study=None) -> dict:
+    """pump_curve.json: metadata, scaling, fits, the numerical uncertainty (``grid_band.uncertainty_summary``; the
+    stored grid study ``study``, None: the one the case names), warnings and every row."""
+    if study is None:
+        study = stored_grid_study(case)
     V = np.array([r["voltage_kV"] for r in rows])
     P = np.array([r["pressure_Pa"] for r in rows])
     Q = np.array([r["flow_rate_mL_min"] for r in rows])
     fits = {"pressure_Pa": fit_quadratic(V, P).as_dict(), "flow_rate_mL_min": fit_quadratic(V, Q).as_dict(),
             "voltage_unit": "kV"}
-    unc = [{"voltage_kV": r["voltage_kV"], "pressure_band_Pa": r.get("pressure_band_Pa"),
-            "flow_rate_band_mL_min": r.get("flow_rate_band_mL_min"),
-            "pressure_gci": r.get("pressure_gci"), "flow_rate_gci": r.get("flow_rate_gci")} for r in rows]
     return {
         "ehdflow_version": __version__, "input_hash": case.input_hash(), "case_file": case.source,
         "config": case.to_dict(), "scaling": PumpScaling.from_case(case).describe(), "fits": fits,
         "paper_fits": {"pressure_Pa": {"a": PAPER_EQ8[0], "b": PAPER_EQ8[1], "source": "eq. 8"},
                        "flow_rate_mL_min": {"a": PAPER_EQ9[0], "b": PAPER_EQ9[1], "source": "eq. 9"}},
-        "numerical_uncertainty": unc if "pressure_gci" in rows[0] else
-        "not estimated: set [pump] grid_study = true (or --grid-study) for Richardson/GCI per point",
+        "numerical_uncertainty": uncertainty_summary(rows, study, section_dict(case.grid), INTERVAL_COLUMNS),
         "breakdown_marked": [r["voltage_kV"] for r in rows if r.get("breakdown_verdict") not in (None, "safe")],
         "one_way_coupling_inadequate_at_kV": [r["voltage_kV"] for r in rows if r.get("one_way_adequate") is False],
         "validity_warnings": validity_warnings(rows),
@@ -117,21 +129,51 @@ def curve_summary(case, rows, wall_time: float) -> dict:
     }
 
 
+#: legend text of the statistical interval in pump_curve.png
+INTERVAL_LABEL = "95 % interval of the time average (statistical)"
+
+
+def grid_band_label(rows) -> str:
+    """Legend text of the grid band in pump_curve.png: its source (``grid_band_source`` of the rows)."""
+    sources = {r.get(SOURCE_COLUMN) for r in rows}
+    if OWN_STUDY in sources:
+        return "grid band (GCI, this run's grid study)"
+    if sources <= {NOT_ESTIMATED, GRID_DIFFERS, None}:
+        return "grid band: " + (GRID_DIFFERS if GRID_DIFFERS in sources else NOT_ESTIMATED)
+    held = any(BEYOND in (s or "") for s in sources)
+    return "grid band (stored grid study" + ("; end value held beyond its range)" if held else ")")
+
+
 def plot_curve(path, case, rows, title=None) -> None:
-    """P(V) and Q(V) of one curve (GCI band, breakdown markers; the paper's eqs. 8-9 on the paper's pump only)."""
+    """P(V) and Q(V) of one curve: the grid band shaded (``dp0_grid_band_Pa``, ``Q0_grid_band_mL_min``, its source
+    in the legend), the statistical interval of time-averaged rows as error bars (``dp0_ci95_Pa``,
+    ``Q0_ci95_mL_min``), breakdown markers; the paper's eqs. 8-9 on the paper's pump only."""
+    def values(col):
+        return np.array([np.nan if r.get(col) is None else float(r[col]) for r in rows])
+
     V = np.array([r["voltage_kV"] for r in rows])
     fig, axes = new_figure(2, 1, figsize=(7.5, 6), sharex=True)
     Vf = np.linspace(0, max(V.max(), 11), 200)
     paper_pump = is_paper_pump(case)
     name = f"ehdflow, gap {case.geometry.gap_mm:g} mm"
-    for ax, col, band, paper, label in ((axes[0], "pressure_Pa", "pressure_band_Pa", PAPER_EQ8, "pressure P [Pa]"),
-                                        (axes[1], "flow_rate_mL_min", "flow_rate_band_mL_min", PAPER_EQ9,
-                                         "flow rate Q [mL/min]")):
-        y = np.array([r[col] for r in rows])
-        ax.plot(V, y, "o-", label=name)
-        if band in rows[0]:
-            b = np.array([r[band] for r in rows])
-            ax.fill_between(V, y - b, y + b, alpha=0.3, label="grid uncertainty (GCI)")
+    band_label = grid_band_label(rows)
+    for ax, col, band, ci, paper, label in (
+            (axes[0], "pressure_Pa", DP0_COLUMN, INTERVAL_COLUMNS[0], PAPER_EQ8, "pressure P [Pa]"),
+            (axes[1], "flow_rate_mL_min", Q0_COLUMN, INTERVAL_COLUMNS[1], PAPER_EQ9, "flow rate Q [mL/min]")):
+        y = values(col)
+        line, = ax.plot(V, y, "o-", label=name)
+        b = values(band)
+        shown = np.isfinite(b)
+        if shown.any():
+            ax.fill_between(V, y - np.where(shown, b, 0.0), y + np.where(shown, b, 0.0), where=shown,
+                            color=line.get_color(), alpha=0.25, lw=0, label=band_label)
+        else:
+            ax.plot([], [], " ", label=band_label)
+        e = values(ci)
+        timed = np.isfinite(e)
+        if timed.any():
+            ax.errorbar(V[timed], y[timed], yerr=e[timed], fmt="none", ecolor="k", elinewidth=1.2, capsize=4,
+                        label=INTERVAL_LABEL)
         if paper_pump:
             ax.plot(Vf, paper_pressure_Pa(Vf, *paper), "k--", label="paper eq. 8" if col == "pressure_Pa"
                     else "paper eq. 9")
@@ -199,15 +241,15 @@ def plot_characteristic(path, case, rows) -> None:
     save_figure(fig, path)
 
 
-def write_curve(out_dir, case, rows, wall_time) -> dict:
+def write_curve(out_dir, case, rows, wall_time, study=None) -> dict:
     """Write pump_curve.csv, pump_curve.png, pump_characteristic.csv and .png and, last (the completion
-    marker), pump_curve.json."""
+    marker), pump_curve.json (``study``: the stored grid study, as ``curve_summary`` takes it)."""
     from ehdflow.io.tables import rows_csv_text
     from ehdflow.pump.operating import characteristic_rows, characteristic_summary
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    summary = curve_summary(case, rows, wall_time)
+    summary = curve_summary(case, rows, wall_time, study)
     write_text_atomic(out / "pump_curve.csv", pump_curve_csv_text(rows))
     plot_curve(out / "pump_curve.png", case, rows)
     table = characteristic_rows(case, rows)
