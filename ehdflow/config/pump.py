@@ -33,8 +33,9 @@ class PumpSection:
     factor_mode: str = meta("divide", choices=FACTOR_MODES,
                             doc="pump value = simulated / C (divide: the factors amend an over-predicting "
                                 "rigid-wall simulation for wall deformation and losses), × C, or unchanged")
-    grid_study: bool = meta(False, doc="also solve on two coarser grids and report Richardson extrapolation and "
-                                       "the grid convergence index per point")
+    grid_study: bool = meta(False, doc="also solve on two nested refinements of the case grid (r = 2) and report "
+                                       "the finest grid's values with Richardson extrapolation and the grid "
+                                       "convergence index per point")
     grid_band_file: str = meta("", doc="stored grid study (JSON, path relative to the case file, written by "
                                "ehdflow.pump.grid_band.write_grid_band_file) whose relative Δp₀ and Q₀ bands, "
                                "interpolated in V, every pump_curve.csv row carries as its grid band when the run's "
