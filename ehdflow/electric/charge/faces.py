@@ -15,6 +15,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+#: the TVD limiter's ε in units of q_s h/d² (see ``limiter_epsilon4``)
+TVD_EPSILON = 1.0
+
 
 @dataclass(frozen=True, eq=False)
 class TransportFaces:
@@ -144,3 +147,41 @@ def _upwind_neighbours(left, right, axis, n_cells):
     up_l = np.where(left >= 0, low[axis, np.maximum(left, 0)], -1)
     up_r = np.where(right >= 0, high[axis, np.maximum(right, 0)], -1)
     return up_l.astype(np.int64), up_r.astype(np.int64)
+
+
+def limiter_epsilon4(faces: TransportFaces, q_scale: float, length: float) -> np.ndarray:
+    """ε⁴ per face of the TVD limiter: ε = ``TVD_EPSILON`` q_s h/d² (a slope below which the reconstruction
+    fades out; q_s = ``q_scale`` the density scale, d = ``length`` the reference length, h the face's centre
+    distance): O(h), so a flat region loses at most O(h²)."""
+    return (TVD_EPSILON * q_scale * faces.h / length ** 2) ** 4
+
+
+def second_upwind_cells(faces: TransportFaces) -> tuple[np.ndarray, np.ndarray]:
+    """(c_LL, c_RR): per face, the cell beyond its left cell and that beyond its right cell (−1: none, or a
+    boundary value): the outer columns of the TVD flux's four-point stencil."""
+    gl, gr = np.maximum(faces.up_l, 0), np.maximum(faces.up_r, 0)
+    return (np.where(faces.up_l >= 0, faces.left[gl], -1), np.where(faces.up_r >= 0, faces.right[gr], -1))
+
+
+def tvd_face_fluxes(kernels, faces: TransportFaces, w, D: float, qL, qR, e4):
+    """TVD face fluxes F and (dF/dq_L, dF/dq_R, dF/dq_LL, dF/dq_RR, dF/dw) of one species on ``faces``.
+
+    ``kernels``: the "charge_tvd" kernel module (``numerics.kernels.get_backend(name, "charge_tvd")``);
+    ``w``: drift velocity per face (left → right) [m/s]; ``D``: diffusivity [m²/s]; ``qL``, ``qR``: the
+    densities either side of every face (boundary values on boundary sides); ``e4``: the limiter's ε⁴ per
+    face (``limiter_epsilon4``). The second upwind values q_LL, q_RR are the left value of the face beyond
+    the left cell and the right value of the face beyond the right cell (so boundary densities serve there
+    too). This is the reconstruction ``ChargeSystem`` uses."""
+    nf = w.size
+    has_l, has_r = faces.up_l >= 0, faces.up_r >= 0
+    gl, gr = np.maximum(faces.up_l, 0), np.maximum(faces.up_r, 0)
+    qLL = np.where(has_l, qL[gl], 0.0)        # the left-side value of the face beyond the left cell
+    qRR = np.where(has_r, qR[gr], 0.0)
+    hLL = np.where(has_l, faces.h[gl], 0.0)
+    hRR = np.where(has_r, faces.h[gr], 0.0)
+    bL = (faces.left < 0).astype(np.int64)
+    bR = (faces.right < 0).astype(np.int64)
+    F, dqL, dqR, dqLL, dqRR, dw = (np.empty(nf) for _ in range(6))
+    kernels.tvd_fluxes(w, D, faces.h, faces.dl, faces.dr, faces.area, qL, qR, qLL, qRR, hLL, hRR, bL, bR, e4,
+                       F, dqL, dqR, dqLL, dqRR, dw)
+    return F, (dqL, dqR, dqLL, dqRR, dw)

@@ -32,14 +32,11 @@ import scipy.sparse as sp
 
 #: face-flux schemes of the species transport (``[charge] transport_scheme``)
 from ehdflow.config.charge import TRANSPORT_SCHEMES as SCHEMES
-from ehdflow.electric.charge.faces import build_faces
+from ehdflow.electric.charge.faces import build_faces, limiter_epsilon4, second_upwind_cells, tvd_face_fluxes
 from ehdflow.numerics.diffusion import assemble_diffusion
 from ehdflow.numerics.kernels import get_backend
 from ehdflow.numerics.solvers.newton import newton_plain, newton_pseudo_transient
 from ehdflow.numerics.solvers.sparse import lu
-
-#: the TVD limiter's ε in units of q_s h/d² (see ``ChargeSystem._tvd_fluxes``)
-TVD_EPSILON = 1.0
 
 
 @dataclass(frozen=True)
@@ -243,23 +240,11 @@ class ChargeSystem:
     def _tvd_fluxes(self, w, D, qL, qR, voltage):
         """TVD face fluxes F and (dF/dq_L, dF/dq_R, dF/dq_LL, dF/dq_RR, dF/dw) of one species.
 
-        The limiter's ε (a slope below which the reconstruction fades out) is ``TVD_EPSILON`` q_s h/d² per
-        face (q_s = εV/d², h the face's centre distance): O(h), so a flat region loses at most O(h²)."""
-        f = self.faces
-        e4 = (TVD_EPSILON * self.charge_scale(voltage) * f.h / self.length ** 2) ** 4
-        nf = w.size
-        has_l, has_r = f.up_l >= 0, f.up_r >= 0
-        gl, gr = np.maximum(f.up_l, 0), np.maximum(f.up_r, 0)
-        qLL = np.where(has_l, qL[gl], 0.0)        # the left-side value of the face beyond the left cell
-        qRR = np.where(has_r, qR[gr], 0.0)
-        hLL = np.where(has_l, f.h[gl], 0.0)
-        hRR = np.where(has_r, f.h[gr], 0.0)
-        bL = (f.left < 0).astype(np.int64)
-        bR = (f.right < 0).astype(np.int64)
-        F, dqL, dqR, dqLL, dqRR, dw = (np.empty(nf) for _ in range(6))
-        self.kt.tvd_fluxes(w, D, f.h, f.dl, f.dr, f.area, qL, qR, qLL, qRR, hLL, hRR, bL, bR, e4,
-                           F, dqL, dqR, dqLL, dqRR, dw)
-        return F, (dqL, dqR, dqLL, dqRR, dw)
+        The limiter's ε (a slope below which the reconstruction fades out) is ``faces.TVD_EPSILON`` q_s h/d²
+        per face (q_s = εV/d², h the face's centre distance; ``faces.limiter_epsilon4``): O(h), so a flat region
+        loses at most O(h²). The reconstruction is ``faces.tvd_face_fluxes``."""
+        e4 = limiter_epsilon4(self.faces, self.charge_scale(voltage), self.length)
+        return tvd_face_fluxes(self.kt, self.faces, w, D, qL, qR, e4)
 
     def _tvd_jacobian(self, tvd, dFdw, dwdphi, dqb, off, rows, cols, vals):
         """COO entries of the TVD fluxes of the species at offset ``off`` (densities, potentials, and the
@@ -267,9 +252,7 @@ class ChargeSystem:
         f = self.faces
         nf = f.left.size
         dqL, dqR, dqLL, dqRR, _ = tvd
-        gl, gr = np.maximum(f.up_l, 0), np.maximum(f.up_r, 0)
-        cLL = np.where(f.up_l >= 0, f.left[gl], -1)
-        cRR = np.where(f.up_r >= 0, f.right[gr], -1)
+        cLL, cRR = second_upwind_cells(f)
         cap = 12 * nf
         r_, c_, v_ = np.empty(cap, np.int64), np.empty(cap, np.int64), np.empty(cap)
         cnt = self.kt.tvd_triplets(f.left, f.right, f.left, f.right, cLL, cRR, dqL, dqR, dqLL, dqRR, dFdw,
