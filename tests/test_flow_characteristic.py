@@ -77,3 +77,34 @@ def test_electrode_across_the_periodic_seam_is_translation_invariant():
     u1 = c1.free_flow.u_faces[:-1]
     u2 = c2.free_flow.u_faces[:-1]
     assert np.max(np.abs(np.roll(u1, shift, axis=0) - u2)) <= 1e-10 * np.max(np.abs(u1))
+
+
+def test_blocked_secant_accepts_a_stagnated_solve_at_the_flow_solvers_precision(monkeypatch):
+    """A flow solve that cannot resolve Q below 3e-8 |Q₀| (its tolerance is relative to the forcing; seen on the
+    shipped 1.2 mm pump with its two-way 1 kV charge) used to exhaust the secant with the same Q every step and
+    raise; it is now accepted (Δp₀ then off by ≈ that fraction), and a stagnation far from Q = 0 still raises."""
+    import dataclasses
+
+    import ehdflow.flow.characteristic as ch
+
+    grid, force, solid = electrode_cell(30, 12)
+    exact = pair_characteristic(grid, 0.0, MU, body_force=force, solid=solid, n_points=3)
+    real = ch.solve_steady_flow
+
+    def floored(offset):
+        def solve(*a, **kw):
+            sol = real(*a, **kw)
+            q = sol.flow_rate
+            # the solver's precision: Q never below offset |Q₀| (the same value again when warm-started)
+            return dataclasses.replace(sol, flow_rate=q if abs(q) > offset * exact.free_flow_rate
+                                       else offset * exact.free_flow_rate)
+        return solve
+
+    monkeypatch.setattr(ch, "solve_steady_flow", floored(3e-8))
+    c = ch.pair_characteristic(grid, 0.0, MU, body_force=force, solid=solid, n_points=3)
+    assert c.blocked_pressure_rise == pytest.approx(exact.blocked_pressure_rise, rel=1e-6)
+    monkeypatch.setattr(ch, "solve_steady_flow", floored(1e-3))
+    from ehdflow.errors import ConvergenceError
+
+    with pytest.raises(ConvergenceError, match="blocked-flow secant"):
+        ch.pair_characteristic(grid, 0.0, MU, body_force=force, solid=solid, n_points=3)

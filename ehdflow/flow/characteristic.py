@@ -82,6 +82,11 @@ class PairCharacteristic:
         }
 
 
+#: the |Q|/|Q₀| accepted as blocked when the secant stagnates (two solves returning the same Q: the flow solve's
+#: tolerance, relative to the forcing, reached before |Q| ≤ flow_tol |Q₀|); Δp₀ is then off by about this fraction
+STAGNATION_ACCEPT = 1e-6
+
+
 def pair_characteristic(grid, rho: float, mu: float, body_force=None, solid=None, depth: float = 8e-3,
                         n_points: int = 5, face_force=None, tol: float = 1e-10,
                         flow_tol: float = 1e-9, max_secant: int = 20, pairs_per_cell: int = 1,
@@ -92,7 +97,9 @@ def pair_characteristic(grid, rho: float, mu: float, body_force=None, solid=None
     [N/m³] at cell centres (e.g. the Coulomb force q E), solid the electrode
     mask, depth [m] the channel depth used as third dimension. The blocked
     state is found by secant iteration on Q(G) until |Q| <= flow_tol |Q₀|
-    (one step when the flow is linear in G); n_points >= 2 loads
+    (one step when the flow is linear in G), or until two successive solves
+    return the same Q with |Q| <= ``STAGNATION_ACCEPT`` |Q₀| (the flow solve's
+    own precision, seen with wall-concentrated forces); n_points >= 2 loads
     Δp = Δp₀ k / (n_points - 1) are sampled. A cell of ``pairs_per_cell``
     pairs in series reports the pressure rise per pair, −G L / pairs_per_cell.
     ``convection_scheme``: of the momentum equation (``flow.convection``).
@@ -128,6 +135,8 @@ def pair_characteristic(grid, rho: float, mu: float, body_force=None, solid=None
         history.append(abs(q) / abs(q0))
         if abs(q) <= flow_tol * abs(q0) or abs(q) <= floor:
             break  # converged, or |Q| at the round-off of the forcing (a nearly force-free cell)
+        if len(history) > 2 and q == q_prev and abs(q) <= STAGNATION_ACCEPT * abs(q0):
+            break  # the warm-started solve returns the same state: |Q| is at the precision of the flow solve
         slope = (q - q_prev) / (g - g_prev) if g != g_prev else conductance
         if slope == 0.0 or not np.isfinite(slope):
             slope = conductance  # a flat secant (e.g. identical solves): fall back to the Stokes conductance
