@@ -1,0 +1,92 @@
+"""The charge grid refined at a frozen two-way velocity: which grid error comes from the charge transport.
+
+The measurement of ``docs/grid_convergence.md``: a coupled (two-way) state of one case supplies the
+velocity; on another grid of the same pair cell the charge is re-solved in that velocity (no flow
+feedback), and the flow of its Coulomb force gives Δp₀ and Q₀ (the one-way characteristic of
+``coupled.one_way.flow_characteristic``, inertial as the case says). Only the charge (and potential) see the
+new grid's resolution of the plume; the flow solve of a fixed force converges at order 1.3–1.9 on these
+grids, so the change of Δp₀ between charge grids is the charge transport's grid error.
+
+The velocity is carried between grids through its stream function: ψ at the nodes of the source grid
+(ψ = 0 on the bottom wall and the electrodes, integrated upward along the x-faces), bilinearly
+interpolated to the target grid's nodes (``numpy.interp`` per direction), and differenced over the
+target's faces, so the target velocity is discretely divergence-free (each cell's fluxes telescope) and
+keeps the walls' no-penetration exactly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ehdflow.coupled.one_way import flow_characteristic
+from ehdflow.coupled.pair import CoupledPair
+from ehdflow.domain.problem import build_problem
+from ehdflow.electric.registry import get_model
+
+
+@dataclass(frozen=True, eq=False)
+class FrozenVelocity:
+    """ψ [m²/s] on the nodes (xf × yf) of the grid of a solved coupled state (the frozen flow)."""
+
+    xf: np.ndarray
+    yf: np.ndarray
+    psi: np.ndarray
+    branch: str
+    voltage: float
+    pressure_rise: float
+    flow_rate: float
+
+
+def stream_function(grid, u_faces) -> np.ndarray:
+    """ψ at the nodes (nx+1, ny+1) [m²/s] from the x-face velocities (nx+1, ny): ψ = 0 on y = y₀ and
+    ψ(i, j+1) = ψ(i, j) + u(i, j) Δy_j."""
+    dy = np.diff(grid.yf)
+    return np.concatenate([np.zeros((u_faces.shape[0], 1)), np.cumsum(u_faces * dy[None, :], axis=1)], axis=1)
+
+
+def interpolate_nodes(xf_a, yf_a, values, xf_b, yf_b) -> np.ndarray:
+    """Bilinear interpolation of node values on the rectilinear grid (xf_a, yf_a) to the nodes (xf_b, yf_b)."""
+    along_y = np.array([np.interp(yf_b, yf_a, row) for row in values])              # (nxa+1, nyb+1)
+    return np.array([np.interp(xf_b, xf_a, col) for col in along_y.T]).T            # (nxb+1, nyb+1)
+
+
+def face_velocities(grid, psi) -> tuple[np.ndarray, np.ndarray]:
+    """(u on the x-faces (nx+1, ny), v on the y-faces (nx, ny+1)) [m/s] of the node stream function ψ."""
+    u = np.diff(psi, axis=1) / np.diff(grid.yf)[None, :]
+    v = -np.diff(psi, axis=0) / np.diff(grid.xf)[:, None]
+    return u, v
+
+
+def coupled_velocity(case, voltage: float, branch: str = "blocked", problem=None) -> FrozenVelocity:
+    """The steady two-way state of ``branch`` at ``voltage`` [V] on the case's grid (no stability check),
+    as its stream function."""
+    problem = build_problem(case) if problem is None else problem
+    model = get_model(case.electric.model)
+    pair = CoupledPair(problem, case, model, stability=False, average=False)
+    state = pair.solve_state(branch, voltage)
+    u, _, _ = pair.system.flow.full_fields(pair.system.split(state.x)[1])
+    g = problem.grid
+    return FrozenVelocity(np.asarray(g.xf), np.asarray(g.yf), stream_function(g, u), branch, voltage,
+                          state.pressure_rise, state.flow_rate)
+
+
+def frozen_flow_point(case, frozen: FrozenVelocity, problem=None, state=None) -> dict:
+    """Re-solve the charge of ``case`` (its grid and transport scheme) in the frozen velocity, then the
+    one-way flow of its force: {"pressure_rise_Pa" (Δp₀ per pair), "flow_rate_m2_s" (Q₀ per unit depth),
+    "force_N_m" (net x Coulomb force per unit depth), "cells", "electric" (the result, to warm-start the
+    next grid)}."""
+    problem = build_problem(case) if problem is None else problem
+    g = problem.grid
+    psi = interpolate_nodes(frozen.xf, frozen.yf, frozen.psi, np.asarray(g.xf), np.asarray(g.yf))
+    model = get_model(case.electric.model)
+    electric = model.solve(problem, case, frozen.voltage, state=state, velocity=face_velocities(g, psi))
+    pc = flow_characteristic(problem, case, electric)
+    from ehdflow.coupled.forces import face_coulomb_force
+
+    fu, _ = face_coulomb_force(g, electric.phi, electric.charge)
+    n = g.nx       # the x-faces of the cells' left sides (periodic: the seam once)
+    force = float(np.sum(fu[:n] * np.asarray(g.dxf)[:n, None] * np.diff(g.yf)[None, :])) / problem.pairs_per_cell
+    return {"pressure_rise_Pa": pc.blocked_pressure_rise, "flow_rate_m2_s": pc.free_flow_rate,
+            "force_N_m": force, "cells": g.nx * g.ny, "shape": g.shape, "electric": electric}
