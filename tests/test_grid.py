@@ -84,3 +84,25 @@ def test_injection_layer_grid_follows_the_gap_and_C():
     assert off.shape == (169, 33)                             # 0 (the default): the grid of before
     with pytest.raises(CaseError, match="grid.injection_layer_cells"):
         build_problem(load_case(case_file, ["grid.injection_layer_cells=8", "charge.injection_law='schottky'"]))
+
+
+def test_charge_layer_band_sets_the_spacing_at_its_height_and_grows_two_percent_away():
+    """grid.charge_layer_h_mm = 1.5 µm at charge_layer_y_mm = 0.12 mm: the cell at y = 120 µm is 1.5 µm (±5 %),
+    the spacing grows by at most 1.02 per cell within 60 µm of it, no cell of the band region is above
+    1.5 µm + 2 % of its distance; off by default; a height outside the channel is refused."""
+    from ehdflow.config.case import load_case
+    from ehdflow.domain.problem import build_problem
+
+    case_file = Path(__file__).resolve().parents[1] / "cases" / "paper_pump_curve.toml"
+    g = build_problem(load_case(case_file, ["grid.charge_layer_h_mm=0.0015"])).grid
+    yc, dy = g.yc, np.diff(g.yf)
+    j = int(np.argmin(np.abs(yc - 120e-6)))
+    assert dy[j] == pytest.approx(1.5e-6, rel=0.05)
+    near = np.abs(yc - 120e-6) < 60e-6
+    ratio = dy[1:] / dy[:-1]
+    assert np.all(np.abs(np.log(ratio[near[1:] & near[:-1]])) <= np.log(1.02) + 0.01)
+    band = (yc > 35e-6) & (yc < 400e-6)
+    assert np.all(dy[band] <= 1.05 * (1.5e-6 + 0.02 * np.abs(yc[band] - 120e-6)))
+    assert build_problem(load_case(case_file)).grid.shape == (169, 33)
+    with pytest.raises(CaseError, match="grid.charge_layer_y_mm"):
+        build_problem(load_case(case_file, ["grid.charge_layer_h_mm=0.0015", "grid.charge_layer_y_mm=1.5"]))

@@ -64,6 +64,13 @@ class GridSection:
                                         "the 1.2 mm pump at C = 10): the first cell normal to the emitter's faces "
                                         "is x*/cells, growing by 1.15 per cell (docs/grid_convergence.md); "
                                         "constant injection law only; 0: no layer grading", lo=0.0, hi=100.0)
+    charge_layer_h_mm: float = meta(0.0, "mm", "cell height at the centre of the charge-layer band, the "
+                                    "heights above the electrodes' wall where the gap's wall jet carries the "
+                                    "injected charge's edge (a contact discontinuity at the pump's cell Peclet "
+                                    "numbers): the spacing is this at charge_layer_y_mm and grows by 2 % per "
+                                    "cell away from it (docs/grid_convergence.md); 0: no band", lo=0.0, hi=0.1)
+    charge_layer_y_mm: float = meta(0.12, "mm", "height of the charge-layer band's centre above the wall that "
+                                    "carries the electrodes", lo=0.0, hi=10.0)
     growth: float = meta(1.15, "", "cell-to-cell growth ratio away from edges", lo=1.0, hi=2.0)
     refine: int = meta(0, "", "number of uniform 2× refinements applied to the graded grid", lo=0, hi=6)
     max_cells: int = meta(4_000_000, "", "largest grid a run may build (cells, refinements included); a finer "

@@ -247,6 +247,8 @@ def check_grid_budget(cells: int, max_cells: int, flow: bool = False, available:
 
 #: cell-to-cell growth away from an emitter face in its injection layer
 INJECTION_GROWTH = 1.15
+#: growth ratio of the cells away from the charge-layer band's centre (``pair_grid(charge_layer=)``)
+CHARGE_LAYER_GROWTH = 1.02
 
 
 def injection_layer_thickness(gap: float, strength_C: float) -> float:
@@ -262,14 +264,17 @@ def injection_layer_thickness(gap: float, strength_C: float) -> float:
 
 def pair_grid(geom: PairGeometry, h_min: float, h_max: float, growth: float,
               refine: int = 0, periodic: bool = True, max_cells: int | None = None,
-              flow: bool = False, h_min_y: float | None = None, h_injection: float = 0.0) -> StructuredGrid:
+              flow: bool = False, h_min_y: float | None = None, h_injection: float = 0.0,
+              charge_layer: tuple[float, float] | None = None) -> StructuredGrid:
     """Graded grid of the pair cell: faces at every electrode edge, refined towards them.
 
     Cells grow from ``h_min`` [m] at the electrode edges (x) and from ``h_min_y`` (default
     ``h_min``) at the walls and the electrodes' faces (y) to ``h_max``. With ``h_injection`` > 0 [m]
     the cells normal to the emitter's faces (its top face in y, its side faces in x; the wall under a
     flush emitter) start at that size and grow by 1.15 per cell: the injection layer
-    (``injection_layer_thickness``).
+    (``injection_layer_thickness``). With ``charge_layer = (y, h)`` [m] the cells across the channel are at
+    most h at the height y above each wall that carries an electrode, growing by ``CHARGE_LAYER_GROWTH``
+    per cell away from it: the band where the gap's wall jet carries the edge of the injected charge.
 
     A multi-pair cell gets the one-pair x faces repeated ``pairs_per_cell``
     times (identical cells in every pair). With ``max_cells`` the size of the
@@ -297,6 +302,17 @@ def pair_grid(geom: PairGeometry, h_min: float, h_max: float, growth: float,
             y = e.thickness if e.wall == "bottom" else geom.height - e.thickness
             if h_injection < h_min_y:
                 layers_y.append((y, h_injection, INJECTION_GROWTH))
+    if charge_layer is not None and charge_layer[1] > 0:
+        y_layer, h_layer = charge_layer
+        for wall in sorted({e.wall for e in geom.electrodes}):
+            y = y_layer if wall == "bottom" else geom.height - y_layer
+            if not 0.0 < y < geom.height:
+                from ehdflow.errors import CaseError
+
+                raise CaseError("grid.charge_layer_y_mm", y_layer * 1e3, f"in (0, {geom.height * 1e3:g}) mm "
+                                "(the channel height)")
+            if h_layer < h_min_y:
+                layers_y.append((y, h_layer, CHARGE_LAYER_GROWTH))
     if max_cells is not None and max(geom.length / h_min, geom.height / h_min_y) > max_cells:  # one row too long
         check_grid_budget(int(max(geom.length / h_min, geom.height / h_min_y)), max_cells, flow)
     xf = graded_faces(xs, refine_x, h_min, h_max, growth, layers=layers_x)
