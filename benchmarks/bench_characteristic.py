@@ -17,6 +17,10 @@ Prints the medians and their ratio (target: ≤ 4 for 8 loads).
 
 from __future__ import annotations
 
+from ehdflow.threads import limit_threads
+
+limit_threads()  # ehdflow first, before NumPy loads: one BLAS/OpenMP thread (ehdflow.threads)
+
 import argparse
 import copy
 import statistics

@@ -10,6 +10,10 @@ continuation sweep <= 30 s.
 
 from __future__ import annotations
 
+from ehdflow.threads import limit_threads
+
+limit_threads()  # ehdflow first, before NumPy loads: one BLAS/OpenMP thread (ehdflow.threads)
+
 import argparse
 import statistics
 import time

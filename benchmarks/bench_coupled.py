@@ -19,6 +19,10 @@ h_min 0.05 mm, h_max 0.4 mm) and prints medians and ratios:
 
 from __future__ import annotations
 
+from ehdflow.threads import limit_threads
+
+limit_threads()  # ehdflow first, before NumPy loads: one BLAS/OpenMP thread (ehdflow.threads)
+
 import argparse
 import statistics
 import time

@@ -14,6 +14,10 @@ Usage:  PYTHONPATH=. python benchmarks/bench_flow.py [--n 128] [--repeats 3] [--
 
 from __future__ import annotations
 
+from ehdflow.threads import limit_threads
+
+limit_threads()  # ehdflow first, before NumPy loads: one BLAS/OpenMP thread (ehdflow.threads)
+
 import argparse
 import os
 import statistics

@@ -11,6 +11,10 @@ cache, which then times the cache, not the search).
 
 from __future__ import annotations
 
+from ehdflow.threads import limit_threads
+
+limit_threads()  # ehdflow first, before NumPy loads: one BLAS/OpenMP thread (ehdflow.threads)
+
 import argparse
 import statistics
 import tempfile

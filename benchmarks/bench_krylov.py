@@ -21,6 +21,10 @@ ratio, and how far the two end states differ.
 
 from __future__ import annotations
 
+from ehdflow.threads import limit_threads
+
+limit_threads()  # ehdflow first, before NumPy loads: one BLAS/OpenMP thread (ehdflow.threads)
+
 import argparse
 import statistics
 import time

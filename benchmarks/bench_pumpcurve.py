@@ -8,6 +8,10 @@ Each run starts from an empty cache. Prints medians and the speed-up.
 
 from __future__ import annotations
 
+from ehdflow.threads import limit_threads
+
+limit_threads()  # ehdflow first, before NumPy loads: one BLAS/OpenMP thread (ehdflow.threads)
+
 import argparse
 import glob
 import statistics

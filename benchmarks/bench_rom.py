@@ -10,6 +10,10 @@ pump (a pump-curve file with 1e-4 of a strong pump's flow) integrated by
 
 from __future__ import annotations
 
+from ehdflow.threads import limit_threads
+
+limit_threads()  # ehdflow first, before NumPy loads: one BLAS/OpenMP thread (ehdflow.threads)
+
 import json
 import statistics
 import tempfile

@@ -27,6 +27,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from ehdflow.threads import limit_threads  # noqa: E402
+
+limit_threads()  # ehdflow first, before NumPy loads: one BLAS/OpenMP thread (ehdflow.threads)
+
 from ehdflow.jobs.sweep_cases import run_case_worker  # noqa: E402
 from ehdflow.sweep import Task, run_sweep, task_key  # noqa: E402
 from ehdflow.sweep.testing import cpu_worker, spin  # noqa: E402

@@ -19,6 +19,10 @@ and 95 % interval, and the ratios.
 
 from __future__ import annotations
 
+from ehdflow.threads import limit_threads
+
+limit_threads()  # ehdflow first, before NumPy loads: one BLAS/OpenMP thread (ehdflow.threads)
+
 import argparse
 import statistics
 import time

@@ -4,18 +4,24 @@ The names below are loaded lazily, so ``import ehdflow.config`` (reading a
 case file) loads no numba and no solver. See ``docs/architecture.md`` for
 the layers and what each may import.
 
-Importing ehdflow before NumPy limits BLAS/OpenMP thread pools to one thread
-(``setdefault``: a value you set yourself wins). ehdflow's hot paths are
-sparse and serial; on two shared cores OpenBLAS's threaded dense kernels
-were measured 16–100× slower than single-threaded ones, and parallel sweep
-workers multiply the oversubscription.
+Importing ehdflow limits BLAS/OpenMP thread pools to one thread, whatever
+the import order (``ehdflow.threads``): it sets ``OPENBLAS_NUM_THREADS``,
+``OMP_NUM_THREADS`` and ``MKL_NUM_THREADS`` (``setdefault``: a value you set
+yourself wins) for libraries loaded later and, if NumPy is already loaded,
+applies the same limits at run time through threadpoolctl. ehdflow's hot
+paths are sparse and serial; on two shared cores OpenBLAS's threaded dense
+kernels were measured 16–100× slower than single-threaded ones, and
+parallel sweep workers multiply the oversubscription.
 """
 
 import importlib as _importlib
-import os as _os
+import sys as _sys
 
-for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    _os.environ.setdefault(_var, "1")
+from ehdflow import threads as _threads
+
+_threads.set_thread_env()  # before NumPy loads, if it has not yet
+if "numpy" in _sys.modules:  # too late for the environment: limit the loaded pools now
+    _threads.limit_threads()
 
 from ehdflow._version import __version__  # noqa: E402
 from ehdflow.errors import CaseError, ConvergenceError, EhdflowError  # noqa: E402

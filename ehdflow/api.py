@@ -22,6 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ehdflow.threads import limit_threads
+
 __all__ = ["RunResult", "PumpCurveResult", "BreakdownResult", "SweepResult", "CalibrationResult",
            "run_case", "pump_curve", "breakdown_study", "parametric_sweep", "calibrate", "table_of"]
 
@@ -110,6 +112,8 @@ def run_case(case, out=None, overrides=(), allow_breakdown: bool = False, log=No
     """
     from ehdflow.jobs.run import run_case as _run
 
+    limit_threads()  # one BLAS thread, whatever the caller imported first
+
     c = _case(case, overrides)
     d = _out(out, "run")
     summary = _run(c, d, log=log or (lambda *a: None), allow_breakdown=allow_breakdown)
@@ -169,6 +173,8 @@ def pump_curve(case, out=None, overrides=(), grid_study: bool = False, progress=
     from ehdflow.pump.curve import pump_curve as compute_curve
     from ehdflow.pump.table import FIRST_COLUMNS
 
+    limit_threads()  # one BLAS thread, whatever the caller imported first
+
     c = _case(case, list(overrides) + (["pump.grid_study=true"] if grid_study else []))
     d = _out(out, "curve")
     run = compute_curve(c, d, d / ".cache", check_breakdown, progress=progress)
@@ -212,6 +218,8 @@ def breakdown_study(cases, voltages_kV=(2, 4, 6, 8, 10), out=None, gaps_mm=None,
     from ehdflow.breakdown.study import COLUMNS
     from ehdflow.config.units import KV, MM
     from ehdflow.jobs.breakdown import breakdown_report
+
+    limit_threads()  # one BLAS thread, whatever the caller imported first
 
     paths = [cases] if isinstance(cases, (str, Path)) else list(cases)
     d = _out(out, "breakdown")
@@ -268,6 +276,8 @@ def parametric_sweep(cases, vary: dict, out=None, overrides=(), workers: int = 0
     import csv
 
     from ehdflow.jobs.sweep_cases import sweep_cases
+
+    limit_threads()  # one BLAS thread, whatever the caller imported first
 
     paths = [cases] if isinstance(cases, (str, Path)) else list(cases)
     d = _out(out, "sweep")

@@ -47,6 +47,7 @@ PACKAGES = ("ehdflow", "rom")
 LAYERS = {
     "ehdflow._version": 0,
     "ehdflow.errors": 0,
+    "ehdflow.threads": 0,
     "ehdflow.config": 1,
     "ehdflow.io": 1,
     "ehdflow.sweep": 1,
@@ -63,7 +64,7 @@ LAYERS = {
     "ehdflow.cli": 9,
     "ehdflow.api": 9,
 }
-LAYER_NAMES = {0: "version/errors", 1: "foundations", 2: "numerics", 3: "domain", 4: "physics",
+LAYER_NAMES = {0: "version/errors/threads", 1: "foundations", 2: "numerics", 3: "domain", 4: "physics",
                5: "coupled physics", 6: "pump/verification", 7: "breakdown/ring", 8: "jobs", 9: "cli/api",
                10: "entry point"}
 #: the facade ehdflow/__init__.py (exactly this module, not a prefix): eager imports of layer 0 only

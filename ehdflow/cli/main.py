@@ -23,6 +23,7 @@ from ehdflow.cli.options import (
 from ehdflow.cli.pump import add_pump_parsers
 from ehdflow.cli.ring import add_ring_parser
 from ehdflow.cli.sweep import add_sweep_parser
+from ehdflow.threads import limit_threads
 
 EPILOG = """examples:
   ehdflow reproduce --out out/paper --quick
@@ -141,4 +142,5 @@ def main(argv=None) -> int:
         parser.print_help()
         return 0
     apply_figure_format(args)
+    limit_threads()  # one BLAS thread at run time (ehdflow.threads)
     return exit_code(args.func)(args)

@@ -19,6 +19,7 @@ import traceback
 from pathlib import Path
 
 from ehdflow.io.atomic import file_digest, finite_json, recording
+from ehdflow.threads import limit_threads
 
 RUNNING_DIR = ".running"
 
@@ -59,6 +60,7 @@ def execute(worker, payload: dict, cache_dir: str, key: str, mark: bool = True) 
     if marker is not None:
         marker.parent.mkdir(parents=True, exist_ok=True)
         marker.write_text(f"{os.getpid()}\n")
+    limit_threads()  # a worker process (local or Dask) may have loaded NumPy before ehdflow
     t0 = time.perf_counter()
     out = {"host": socket.gethostname(), "pid": os.getpid()}
     try:
