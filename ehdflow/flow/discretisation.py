@@ -28,6 +28,11 @@ import scipy.sparse as sp
 
 from ehdflow.flow.convection import WIDE, check_scheme, flux_correction
 from ehdflow.flow.staggered import Axis, wall_flux_operator
+from ehdflow.numerics.kernels import get_backend
+from ehdflow.numerics.sparse_pattern import PatternBuilder
+
+#: the Jacobian's assembly: values written into a fixed pattern (the default), or sparse products and ``bmat``
+JACOBIAN_ASSEMBLIES = ("pattern", "products")
 
 
 def _shift(shape, axis: int, step: int, periodic: bool) -> sp.csr_matrix:
@@ -55,13 +60,18 @@ class MACSystem:
 
     Unknown vector ``x = [u_free, v_free, p_fluid_except_reference]``.
     ``convection_scheme`` (an attribute, read at every residual and Jacobian
-    evaluation): one of ``flow.convection.SCHEMES``.
+    evaluation): one of ``flow.convection.SCHEMES``. ``backend`` ("numba" or
+    "numpy"): the kernels that write the Jacobian's values into its fixed
+    pattern (:meth:`jacobian_pattern`).
     """
 
     def __init__(self, grid, solid=None, lid_velocity: float = 0.0, periodic_y: bool = False,
-                 convection_scheme: str = "central"):
+                 convection_scheme: str = "central", backend: str = "numba"):
         self.grid = grid
         self.convection_scheme = check_scheme(convection_scheme)
+        get_backend(backend, "scatter")  # a ValueError naming an unknown backend, here rather than at first use
+        self.backend = backend
+        self._patterns = {}
         ax = Axis(np.asarray(grid.xf), bool(grid.periodic_x))
         ay = Axis(np.asarray(grid.yf), bool(periodic_y))
         self.ax, self.ay = ax, ay
@@ -290,8 +300,93 @@ class MACSystem:
         uc, vc, uk, vk = self._parts(u, v)
         return self.kdv @ (uk * vk) + self.cdv @ (vc * vc)
 
-    def jacobian(self, x, rho, mu, mass_coefficient: float = 0.0):
-        """Exact Jacobian of :meth:`residual` (plus ``mass_coefficient`` on velocity rows)."""
+    def _scheme_family(self) -> str:
+        """The Jacobian pattern's scheme family: "central" (no correction), "narrow" (Δ only) or "wide" (Δ±)."""
+        scheme = check_scheme(self.convection_scheme)
+        return "central" if scheme == "central" else ("wide" if scheme in WIDE else "narrow")
+
+    def _correction_terms(self):
+        """(face set, row component, divergence, column component, advecting interpolation, advected component)
+        of each flux correction (the order of ``_correction_jacobian``)."""
+        return (("cu", "u", self.cdu, "u", self.u_cells, "u"), ("cv", "v", self.cdv, "v", self.v_cells, "v"),
+                ("ku", "u", self.kdu, "v", self.v_corners, "u"), ("kv", "v", self.kdv, "u", self.u_corners, "v"))
+
+    def jacobian_pattern(self, rho: float):
+        """The fixed CSC pattern of :meth:`jacobian` and its index map (``numerics.sparse_pattern``), built once
+        per structure: inertial (ρ ≠ 0) or not, and the convection scheme's family."""
+        key = (rho != 0.0, self._scheme_family() if rho != 0.0 else "central")
+        pattern = self._patterns.get(key)
+        if pattern is not None:
+            return pattern
+        nu, nv = self.n_u, self.n_v
+        at = {"u": 0, "v": nu, "p": nu + nv}
+        b = PatternBuilder((self.n_unknowns, self.n_unknowns))
+        b.constant("lap_u", self.lap_u, 0, 0)
+        b.constant("lap_v", self.lap_v, nu, nu)
+        b.constant("mass", sp.identity(nu + nv, format="csr"), 0, 0)
+        b.constant("grad_x", self.grad_x, 0, at["p"])
+        b.constant("grad_y", self.grad_y, nu, at["p"])
+        b.constant("div_x", self.div_x, at["p"], 0)
+        b.constant("div_y", self.div_y, at["p"], nu)
+        if key[0]:
+            b.product("uu_cells", self.cdu, self.u_cells, 0, 0)
+            b.product("uu_corners", self.kdu, self.u_corners, 0, 0)
+            b.product("uv_corners", self.kdu, self.v_corners, 0, nu)
+            b.product("vu_corners", self.kdv, self.u_corners, nu, 0)
+            b.product("vv_corners", self.kdv, self.v_corners, nu, nu)
+            b.product("vv_cells", self.cdv, self.v_cells, nu, nu)
+            if key[1] != "central":
+                for k, row, D, col, A, advected in self._correction_terms():
+                    b.product(f"{k}_U", D, A, at[row], at[col])
+                    b.product(f"{k}_d", D, self._jump_op[k], at[row], at[advected])
+                    if key[1] == "wide":
+                        b.product(f"{k}_lo", D, self._jump_lo[k], at[row], at[advected])
+                        b.product(f"{k}_hi", D, self._jump_hi[k], at[row], at[advected])
+        pattern = self._patterns[key] = b.build()
+        return pattern
+
+    def jacobian_data(self, x, rho, mu, mass_coefficient: float = 0.0):
+        """(pattern, data): :meth:`jacobian_pattern` and the Jacobian's values in its CSC order."""
+        pattern = self.jacobian_pattern(rho)
+        s, w = pattern.slots, pattern.weights()
+        w[s["lap_u"]] = w[s["lap_v"]] = -mu
+        w[s["mass"]] = mass_coefficient
+        w[s["grad_x"]] = w[s["grad_y"]] = w[s["div_x"]] = w[s["div_y"]] = 1.0
+        if rho != 0.0:
+            u, v, _, _ = self.split(x)
+            uc, vc, uk, vk = self._parts(u, v)
+            w[s["uu_cells"]] = 2.0 * rho * uc
+            w[s["uu_corners"]] = rho * vk
+            w[s["uv_corners"]] = rho * uk
+            w[s["vu_corners"]] = rho * vk
+            w[s["vv_corners"]] = rho * uk
+            w[s["vv_cells"]] = 2.0 * rho * vc
+            corr = self._corrections(u, v, mu / rho)
+            for k, (_, dU, dd, dlo, dhi) in corr.items():  # the corrections enter with a minus sign
+                w[s[f"{k}_U"]] = -rho * dU
+                w[s[f"{k}_d"]] = -rho * dd
+                if f"{k}_lo" in s:
+                    w[s[f"{k}_lo"]] = -rho * dlo
+                    w[s[f"{k}_hi"]] = -rho * dhi
+        return pattern, pattern.data(w, self.backend)
+
+    def jacobian(self, x, rho, mu, mass_coefficient: float = 0.0, assembly: str = "pattern"):
+        """Exact Jacobian of :meth:`residual` (plus ``mass_coefficient`` on velocity rows), CSC.
+
+        ``assembly`` "pattern": the values written into the fixed pattern of
+        :meth:`jacobian_pattern` (explicit zeros where a term vanishes at this
+        state); "products": the sparse products and ``bmat`` of
+        :meth:`assembled_jacobian` (the reference; about ten times slower).
+        """
+        if assembly == "products":
+            return self.assembled_jacobian(x, rho, mu, mass_coefficient)
+        if assembly != "pattern":
+            raise ValueError(f"Jacobian assembly must be one of {JACOBIAN_ASSEMBLIES}, not {assembly!r}")
+        pattern, data = self.jacobian_data(x, rho, mu, mass_coefficient)
+        return pattern.matrix(data)
+
+    def assembled_jacobian(self, x, rho, mu, mass_coefficient: float = 0.0):
+        """:meth:`jacobian` by sparse products and ``bmat`` (no fixed pattern: exact zeros are dropped)."""
         u, v, _, _ = self.split(x)
         uc, vc, uk, vk = self._parts(u, v)
         dg = sp.diags

@@ -26,12 +26,14 @@ from ehdflow.config.sections import BACKENDS
 __all__ = ["BACKENDS", "FAMILIES", "get_backend"]
 #: kernel family -> (numba module, NumPy reference module), by module name
 FAMILIES = {"stencil": ("stencil", "reference"), "charge": ("charge_transport", "charge_reference"),
-            "charge_tvd": ("charge_tvd", "charge_tvd_reference")}
+            "charge_tvd": ("charge_tvd", "charge_tvd_reference"),
+            "scatter": ("scatter", "scatter_reference")}
 
 
 def get_backend(name: str = "numba", family: str = "stencil") -> ModuleType:
     """The kernel module of ``family`` ("stencil": 5-point operator; "charge": Scharfetter-Gummel charge
-    transport; "charge_tvd": limited second-order charge transport) for
+    transport; "charge_tvd": limited second-order charge transport; "scatter": the values of a fixed sparsity
+    pattern through an index map, ``numerics.sparse_pattern``) for
     backend ``name`` ("numba" or its NumPy twin "numpy"). Any other name is a ValueError naming it and
     ``BACKENDS``, never a silent fallback (the model layer names the case key, ``[solver] backend``)."""
     import importlib
