@@ -8,9 +8,11 @@
   with a solid block and a lid, every convection scheme, Stokes and inertial,
   several random states; the pattern is built once and is that of the
   products at a generic state;
-- ``CoupledSystem.evaluate`` on the coarse 1.2 mm pair cell: the same for the
+- ``CoupledSystem.evaluate`` on the coarse 1.2 mm pair cell (78 × 13 cells): the same for the
   monolithic Jacobian (charge, flow, coupling and closure blocks), both closure modes.
 """
+
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -148,3 +150,95 @@ def test_flow_jacobian_at_rest_keeps_its_pattern():
     assert_covers(J, ref)
     assert J.nnz > ref.nnz
     assert J.nnz == m.jacobian(np.ones(m.n_unknowns), 1.0, 0.1).nnz
+
+
+def _coupled(overrides=(), voltage=1000.0, backend="numba", model_name=None):
+    from ehdflow.config.case import load_case
+    from ehdflow.coupled.system import CoupledSystem
+    from ehdflow.domain.problem import build_problem
+    from ehdflow.electric.registry import get_model
+
+    root = Path(__file__).resolve().parents[1]
+    case = load_case(root / "cases" / "paper_pump_curve.toml",
+                     ["grid.h_min_mm=0.05", "grid.h_max_mm=0.4", *overrides])
+    problem = build_problem(case)
+    model = get_model(model_name or case.electric.model)
+    ch = model.system(problem, case, voltage)
+    rho = case.liquid.density_kg_m3 if case.flow.inertia else 0.0
+    cs = CoupledSystem(ch, ~problem.tags.fluid, rho, case.liquid.viscosity_Pa_s, backend=backend)
+    return cs, cs.pack(model.cold(ch, voltage))
+
+
+@pytest.mark.parametrize("inertia", [True, False])
+def test_coupled_jacobian_in_a_fixed_pattern_equals_the_assembled_one(inertia):
+    """Random charges, velocities, pressures and G; both closure modes; numba and NumPy kernels."""
+    V = 1000.0
+    cs, x0 = _coupled([f"flow.inertia={str(inertia).lower()}"], V)
+    csn, _ = _coupled([f"flow.inertia={str(inertia).lower()}"], V, backend="numpy")
+    ch = cs.charge
+    rng = np.random.default_rng(5)
+    for trial in range(3):
+        x = x0.copy()
+        x[ch.n:ch.nvar] += np.where(np.tile(ch.free, len(ch.species)),
+                                    1e-4 * rng.random(ch.n * len(ch.species)), 0)
+        x[cs.sl_f] = 10.0 ** (trial - 3) * rng.standard_normal(cs.nf)
+        x[cs.ig] = rng.standard_normal()
+        for mode in ("gradient", "flow"):
+            cs.set_closure(mode, 1e-7)
+            csn.set_closure(mode, 1e-7)
+            R, J = cs.evaluate(x, V)
+            R0, J0 = cs.evaluate(x, V, assembly="products")
+            np.testing.assert_array_equal(R, R0)
+            assert_same(J, J0)
+            assert_covers(J, J0)
+            _, Jn = csn.evaluate(x, V)
+            np.testing.assert_array_equal(Jn.indices, J.indices)
+            np.testing.assert_allclose(Jn.data, J.data, rtol=1e-14, atol=1e-14 * abs(J.data).max())
+    assert set(cs._patterns) == {"gradient", "flow"}, "one pattern per closure mode, built once"
+    with pytest.raises(ValueError, match="assembly"):
+        cs.evaluate(x, V, assembly="bmat")
+
+
+def test_coupled_pattern_is_rebuilt_when_the_charge_structure_changes():
+    """The pattern is keyed on the charge blocks' index arrays: the same structure reuses it, another gets its own."""
+    V = 1000.0
+    cs, x = _coupled(voltage=V)
+    ch = cs.charge
+    _, Jee, Jew = ch.evaluate(x[cs.sl_e], V, cs.normal_velocity(x[cs.sl_f]), velocity_jacobian=True)
+    p1 = cs.jacobian_pattern(Jee, Jew)
+    assert cs.jacobian_pattern(Jee.copy(), Jew.copy()) is p1
+    indptr = Jee.indptr.copy()
+    indptr[1:] -= 1                               # without the first entry of column 0
+    Jee2 = sp.csc_matrix((Jee.data[1:], Jee.indices[1:], indptr), shape=Jee.shape)
+    p2 = cs.jacobian_pattern(Jee2, Jew)
+    assert p2 is not p1 and p2.nnz == p1.nnz - 1
+    assert cs.jacobian_pattern(Jee, Jew) is not p2
+
+
+def test_bdf2_steps_are_unchanged_by_the_fixed_pattern():
+    """A few BDF2 steps of the switch-on from rest, fixed pattern against products: the same states to solver
+    round-off, the same Newton iterations and factorisations."""
+    from ehdflow.numerics.solvers.bdf import bdf2
+
+    class Products:
+        def __init__(self, system):
+            self._system = system
+
+        def __getattr__(self, name):
+            return getattr(self._system, name)
+
+        def evaluate(self, x, voltage, jacobian=True):
+            return self._system.evaluate(x, voltage, jacobian, assembly="products")
+
+    V = 2000.0
+    cs, x0 = _coupled(voltage=V)
+    cs.set_closure("gradient", 0.0)
+    dt = cs.time_scale(V) / 20
+    xa, _, ha = bdf2(cs, V, x0, dt, 4, lambda y: 0.0)
+    xb, _, hb = bdf2(Products(cs), V, x0, dt, 4, lambda y: 0.0)
+    assert ha.iterations == hb.iterations and ha.factorisations == hb.factorisations
+    fl = cs.flow
+    u = slice(cs.ne, cs.ne + fl.n_u + fl.n_v)
+    assert np.max(np.abs(xa[u])) > 0
+    np.testing.assert_allclose(xa[u], xb[u], rtol=0, atol=1e-9 * np.max(np.abs(xb[u])))
+    np.testing.assert_allclose(xa[:cs.ne], xb[:cs.ne], rtol=0, atol=1e-9 * np.max(np.abs(xb[:cs.ne])))

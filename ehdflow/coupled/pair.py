@@ -156,7 +156,8 @@ class CoupledPair:
         if self.system is None or self.system.charge is not ch:
             liq = self.case.liquid
             rho = liq.density_kg_m3 if self.case.flow.inertia else 0.0
-            self.system = CoupledSystem(ch, ~self.problem.tags.fluid, rho, liq.viscosity_Pa_s)
+            self.system = CoupledSystem(ch, ~self.problem.tags.fluid, rho, liq.viscosity_Pa_s,
+                                        backend=self.case.solver.backend)
             self._linear = {}                  # factors belong to the system they factorised
             self._tangents = {}
             self.system.flow.convection_scheme = self.case.flow.convection_scheme  # [flow] convection_scheme

@@ -19,7 +19,10 @@ charge fluxes. With that choice the work of the force on the flow, Σ f u
 
 The two coupling blocks of the Jacobian are ∂R_e/∂u (the drift velocity
 w = s K E·n + u·n of every face flux) and ∂f/∂(φ, q); the diagonal blocks are
-the charge system's and the Navier–Stokes Jacobians. ``mass`` is the
+the charge system's and the Navier–Stokes Jacobians. The monolithic Jacobian
+is written into a fixed CSC pattern (``numerics.sparse_pattern``), built once
+per closure mode and block structure; ``evaluate(..., assembly="products")``
+assembles it with ``bmat`` instead (the reference). ``mass`` is the
 diagonal of the time-derivative term (|Ω| on species rows, ρ on velocity rows,
 0 on the algebraic rows: Poisson, continuity, closure).
 """
@@ -30,7 +33,8 @@ import numpy as np
 import scipy.sparse as sp
 
 from ehdflow.config.units import KV
-from ehdflow.flow.discretisation import MACSystem
+from ehdflow.flow.discretisation import JACOBIAN_ASSEMBLIES, MACSystem
+from ehdflow.numerics.sparse_pattern import PatternBuilder
 
 __all__ = ["CoupledSystem"]
 
@@ -39,14 +43,17 @@ class CoupledSystem:
     """Residual, Jacobian, scales and mass of the coupled pair cell.
 
     ``charge``: a configured ``ChargeSystem``; ``solid``: the electrode mask of
-    the flow; ``rho`` [kg/m³] (0: Stokes), ``mu`` [Pa·s].
+    the flow; ``rho`` [kg/m³] (0: Stokes), ``mu`` [Pa·s]; ``backend`` ("numba"
+    or "numpy"): the kernels that write the Jacobian into its fixed pattern.
     """
 
-    def __init__(self, charge, solid, rho: float, mu: float):
+    def __init__(self, charge, solid, rho: float, mu: float, backend: str = "numba"):
         self.charge, self.rho, self.mu = charge, float(rho), float(mu)
         grid = charge.grid
         self.grid = grid
-        self.flow = fl = MACSystem(grid, solid)
+        self.flow = fl = MACSystem(grid, solid, backend=backend)
+        self.backend = backend
+        self._patterns = {}                   # closure mode -> (structure key, FixedPattern) of the Jacobian
         self.ne = charge.nvar
         self.nf = fl.n_unknowns
         self.n = self.ne + self.nf + 1
@@ -124,6 +131,11 @@ class CoupledSystem:
 
     def _force_jacobian(self, xe):
         """∂(f_u, f_v)/∂(φ, q) as a sparse (n_u + n_v) × ne matrix."""
+        rows, cols, vals, n_rows = self._force_entries(xe)
+        return sp.csr_matrix((vals, (rows, cols)), shape=(n_rows, self.ne))
+
+    def _force_entries(self, xe):
+        """(rows, cols, values, n_u + n_v): the COO entries of ``_force_jacobian`` (rows and cols fixed)."""
         ch = self.charge
         n = ch.n
         phi, q = xe[:n], self.net_charge(xe)
@@ -142,8 +154,7 @@ class CoupledSystem:
                 cols += [o + lo, o + hi]
                 vals += [0.5 * spc.sign * E, 0.5 * spc.sign * E]
             off += lo.size
-        return sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                             shape=(off, self.ne))
+        return np.concatenate(rows), np.concatenate(cols), np.concatenate(vals), off
 
     def normal_velocity(self, xf):
         return self.P @ xf
@@ -176,8 +187,15 @@ class CoupledSystem:
         return out
 
     # ---- residual and Jacobian ----------------------------------------------
-    def evaluate(self, x, voltage, jacobian=True):
-        """(R, J): the residual and (if ``jacobian``) its exact Jacobian (CSC)."""
+    def evaluate(self, x, voltage, jacobian=True, assembly: str = "pattern"):
+        """(R, J): the residual and (if ``jacobian``) its exact Jacobian (CSC).
+
+        ``assembly`` "pattern": the Jacobian's values written into its fixed
+        pattern (:meth:`jacobian_pattern`); "products": the blocks assembled by
+        sparse products and ``bmat`` (the reference, several times slower).
+        """
+        if assembly not in JACOBIAN_ASSEMBLIES:
+            raise ValueError(f"Jacobian assembly must be one of {JACOBIAN_ASSEMBLIES}, not {assembly!r}")
         fl, ch = self.flow, self.charge
         xe, xf, G = self.split(x)
         un = self.normal_velocity(xf)
@@ -196,7 +214,9 @@ class CoupledSystem:
             R = R - self.source
         if not jacobian:
             return R, None
-        Jff = fl.jacobian(xf, self.rho, self.mu)
+        if assembly == "pattern":
+            return R, self._pattern_jacobian(xe, xf, Jee, Jew)
+        Jff = fl.jacobian(xf, self.rho, self.mu, assembly="products")
         Jfe = self._force_jacobian(xe)
         Jfe = sp.vstack([-Jfe, sp.csr_matrix((fl.n_p, self.ne))], format="csr")
         g_col = sp.csr_matrix((-np.ones(fl.n_u), (np.arange(fl.n_u), np.zeros(fl.n_u, dtype=int))),
@@ -210,6 +230,47 @@ class CoupledSystem:
         Jef = Jew @ self.P
         J = sp.bmat([[Jee, Jef, None], [Jfe, Jff, g_col], last], format="csc")
         return R, J
+
+    def jacobian_pattern(self, Jee, Jew):
+        """The fixed pattern of the monolithic Jacobian (``numerics.sparse_pattern.FixedPattern``) for the charge
+        blocks' structure (``Jee`` CSC, ``Jew`` CSR: only their index arrays are read) and the closure mode.
+
+        One per closure mode, built on first use and again only when that structure changes (the
+        charge system's pattern is fixed on a grid; the check costs four array comparisons)."""
+        fl = self.flow
+        flow = fl.jacobian_pattern(self.rho)
+        key = (flow, Jee.indptr, Jee.indices, Jew.indptr, Jew.indices)
+        cached = self._patterns.get(self.mode)
+        if cached is not None and cached[0][0] is flow \
+                and all(np.array_equal(a, b) for a, b in zip(cached[0][1:], key[1:])):
+            return cached[1]
+        ne, nf, n = self.ne, self.nf, self.n
+        b = PatternBuilder((n, n))
+        b.values("ee", Jee.indices, np.repeat(np.arange(Jee.shape[1]), np.diff(Jee.indptr)))
+        b.values("ef", np.repeat(np.arange(Jew.shape[0]), np.diff(Jew.indptr)), Jew.indices, 0, ne, right=self.P)
+        rows, cols, _, _ = self._force_entries(np.zeros(ne))
+        b.values("fe", rows, cols, ne, 0)
+        b.values("ff", flow.indices, np.repeat(np.arange(nf), np.diff(flow.indptr)), ne, ne)
+        b.constant("g", sp.csr_matrix((-np.ones(fl.n_u), (np.arange(fl.n_u), np.zeros(fl.n_u, int))),
+                                      shape=(fl.n_u, 1)), ne, n - 1)
+        if self.mode == "gradient":
+            b.constant("closure", sp.csr_matrix(np.ones((1, 1))), n - 1, n - 1)
+        else:
+            b.constant("closure", sp.csr_matrix(self.q_row[None, :]), n - 1, ne)
+        pattern = b.build()
+        self._patterns[self.mode] = ((flow, *(a.copy() for a in key[1:])), pattern)
+        return pattern
+
+    def _pattern_jacobian(self, xe, xf, Jee, Jew):
+        """The monolithic Jacobian written into :meth:`jacobian_pattern`: the blocks' values only."""
+        pattern = self.jacobian_pattern(Jee, Jew)
+        s, w = pattern.slots, pattern.weights()
+        w[s["ee"]] = Jee.data
+        w[s["ef"]] = Jew.data
+        w[s["fe"]] = -self._force_entries(xe)[2]
+        w[s["ff"]] = self.flow.jacobian_data(xf, self.rho, self.mu)[1]
+        w[s["g"]] = w[s["closure"]] = 1.0
+        return pattern.matrix(pattern.data(w, self.backend))
 
     # ---- scales and mass ----------------------------------------------------
     def scales(self, voltage):
