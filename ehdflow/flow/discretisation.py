@@ -321,13 +321,8 @@ class MACSystem:
         nu, nv = self.n_u, self.n_v
         at = {"u": 0, "v": nu, "p": nu + nv}
         b = PatternBuilder((self.n_unknowns, self.n_unknowns))
-        b.constant("lap_u", self.lap_u, 0, 0)
-        b.constant("lap_v", self.lap_v, nu, nu)
-        b.constant("mass", sp.identity(nu + nv, format="csr"), 0, 0)
-        b.constant("grad_x", self.grad_x, 0, at["p"])
-        b.constant("grad_y", self.grad_y, nu, at["p"])
-        b.constant("div_x", self.div_x, at["p"], 0)
-        b.constant("div_y", self.div_y, at["p"], nu)
+        # each entry sums its contributions in the order added: the convection terms first, the viscous and
+        # mass terms (larger, on the same entries) last, as the sparse products did (less round-off)
         if key[0]:
             b.product("uu_cells", self.cdu, self.u_cells, 0, 0)
             b.product("uu_corners", self.kdu, self.u_corners, 0, 0)
@@ -342,6 +337,13 @@ class MACSystem:
                     if key[1] == "wide":
                         b.product(f"{k}_lo", D, self._jump_lo[k], at[row], at[advected])
                         b.product(f"{k}_hi", D, self._jump_hi[k], at[row], at[advected])
+        b.constant("lap_u", self.lap_u, 0, 0)
+        b.constant("lap_v", self.lap_v, nu, nu)
+        b.constant("mass", sp.identity(nu + nv, format="csr"), 0, 0)
+        b.constant("grad_x", self.grad_x, 0, at["p"])
+        b.constant("grad_y", self.grad_y, nu, at["p"])
+        b.constant("div_x", self.div_x, at["p"], 0)
+        b.constant("div_y", self.div_y, at["p"], nu)
         pattern = self._patterns[key] = b.build()
         return pattern
 

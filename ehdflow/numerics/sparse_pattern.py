@@ -17,7 +17,9 @@ each placed at a block offset (``row0``, ``col0``):
 :meth:`PatternBuilder.build` gives a frozen :class:`FixedPattern`: the CSC
 pattern (``indptr``, ``indices``, sorted, no duplicates) of the union of all
 terms, and an index map of contributions, ``data[target[t]] += coef[t] ·
-weights[source[t]]``, sorted by target. :meth:`FixedPattern.data` evaluates
+weights[source[t]]``, sorted by target (stably: the contributions to one entry
+are summed in the order their terms were added, so add small terms before
+large ones on the same entries). :meth:`FixedPattern.data` evaluates
 it with the ``scatter`` kernel family (numba, or its NumPy twin). A term's
 weights occupy ``slots[name]`` of the weight vector (:meth:`FixedPattern.weights`).
 
