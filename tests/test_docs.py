@@ -17,6 +17,7 @@ from __future__ import annotations
 import os
 import re
 import shutil
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -85,11 +86,16 @@ def test_doc_examples_run(path, slow, tmp_path):
     blocks = [b for b in runnable_blocks(path) if b["slow"] == slow]
     for b in blocks:
         script = "set -euo pipefail\n" + b["body"] + "\n"
+        # its own process group, killed whole on a timeout (killing bash alone left the command running)
+        child = subprocess.Popen(["bash", "-c", script], cwd=tmp_path, env=_env(), stdout=subprocess.PIPE,
+                                 stderr=subprocess.PIPE, text=True, start_new_session=True)
         try:
-            proc = subprocess.run(["bash", "-c", script], cwd=tmp_path, env=_env(), capture_output=True,
-                                  text=True, timeout=BLOCK_TIMEOUT_S)
+            stdout, stderr = child.communicate(timeout=BLOCK_TIMEOUT_S)
         except subprocess.TimeoutExpired:
+            os.killpg(child.pid, signal.SIGKILL)
+            child.communicate()
             pytest.fail(f"{path.name}:{b['line']}: block timed out after {BLOCK_TIMEOUT_S} s:\n{b['body']}")
+        proc = subprocess.CompletedProcess(child.args, child.returncode, stdout, stderr)
         assert proc.returncode == 0, (
             f"{path.name}:{b['line']}: block exited {proc.returncode}:\n{b['body']}\n"
             f"--- stdout ---\n{proc.stdout[-3000:]}\n--- stderr ---\n{proc.stderr[-3000:]}")
