@@ -63,7 +63,7 @@ def _number(text, key, line, allowed, lo_open=0.0):
 
 def parse_breakdown_csv(text: str, source: str = "<csv>") -> tuple[BreakdownPoint, ...]:
     """Parse breakdown observations from CSV text (see the module docstring) into SI points."""
-    lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
+    lines = [ln for ln in text.removeprefix("\ufeff").splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
     if not lines:
         raise CaseError(f"{source}", "(empty)", "a CSV with columns " + ",".join(REQUIRED_COLUMNS))
     reader = csv.DictReader(io.StringIO("\n".join(lines)))

@@ -37,11 +37,16 @@ def shipped_root() -> Path:
     return REPO_ROOT
 
 
+#: the UTF-8 byte-order mark some editors (and spreadsheet exports) put at the start of a file
+UTF8_BOM = b"\xef\xbb\xbf"
+
+
 def read_text(path, key: str, what: str = "a readable text file") -> str:
-    """The UTF-8 text of ``path``; CaseError(key, path, what) when it cannot be read."""
+    """The UTF-8 text of ``path`` (a leading byte-order mark dropped: ``utf-8-sig``); CaseError(key, path, what)
+    when it cannot be read."""
     path = Path(path)
     try:
-        return path.read_text(encoding="utf-8")
+        return path.read_text(encoding="utf-8-sig")
     except FileNotFoundError:
         raise CaseError(key, str(path), what.replace("a readable", "an existing"), "no such file") from None
     except (OSError, UnicodeDecodeError, ValueError) as exc:  # directory, permissions, binary, NUL in the name
@@ -49,11 +54,13 @@ def read_text(path, key: str, what: str = "a readable text file") -> str:
 
 
 def read_toml(path, key: str = "case file") -> dict:
-    """The parsed TOML of ``path``; CaseError naming ``key`` on a missing, unreadable or invalid file."""
+    """The parsed TOML of ``path`` (a leading UTF-8 byte-order mark dropped); CaseError naming ``key`` on a
+    missing, unreadable or invalid file."""
     path = Path(path)
     try:
         with open(path, "rb") as fh:
-            return tomllib.load(fh)
+            data = fh.read()
+        return tomllib.loads(data.removeprefix(UTF8_BOM).decode("utf-8"))
     except FileNotFoundError:
         raise CaseError(key, str(path), "an existing TOML file") from None
     except tomllib.TOMLDecodeError as exc:

@@ -186,7 +186,7 @@ def read_table(path, key: str, columns=CSV_COLUMNS, optional=(), text: str | Non
     source = str(path)
     if text is None:
         text = read_text(path, key, "a readable CSV file")
-    lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
+    lines = [ln for ln in text.removeprefix("\ufeff").splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
     try:
         reader = csv.DictReader(io.StringIO("\n".join(lines)))
         header = [(h or "").strip() for h in (reader.fieldnames or [])]

@@ -1,0 +1,43 @@
+"""The faults left by issue 28, each checked on the values and messages a user sees (fast: no coupled solves)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+BOM = b"\xef\xbb\xbf"
+
+
+# ---- a UTF-8 byte-order mark at the start of a case file or a CSV is accepted ----
+
+def test_case_file_with_a_bom_loads_like_without(tmp_path):
+    from ehdflow.config.case import load_case
+
+    text = (ROOT / "cases" / "paper_pump_ohmic.toml").read_bytes()
+    (tmp_path / "cases").mkdir()
+    (tmp_path / "geometries").mkdir()
+    for geo in (ROOT / "geometries").glob("*.toml"):   # the case names its geometry file relative to itself
+        (tmp_path / "geometries" / geo.name).write_bytes(BOM + geo.read_bytes())
+    bom = tmp_path / "cases" / "bom.toml"
+    bom.write_bytes(BOM + text)
+    case = load_case(bom)
+    assert case.input_hash() == load_case(ROOT / "cases" / "paper_pump_ohmic.toml").input_hash()
+    assert case.case.name == load_case(ROOT / "cases" / "paper_pump_ohmic.toml").case.name
+
+
+def test_measured_csv_and_pump_table_with_a_bom_keep_their_first_column(tmp_path):
+    from ehdflow.breakdown.data import read_breakdown_csv
+    from ehdflow.pump.table import load_pump_table, read_measured_curve
+
+    csv = tmp_path / "measured.csv"
+    csv.write_bytes(BOM + (ROOT / "data" / "paper_eq8_eq9.csv").read_bytes())
+    V, P, Q = read_measured_curve(csv)
+    assert V[0] == 1.0 and P[0] == pytest.approx(0.121) and Q[1] == pytest.approx(0.0638)
+    curve = load_pump_table(csv)
+    assert curve.voltage_V[1] == pytest.approx(1000.0) and curve.pressure_Pa[1] == pytest.approx(0.121)
+    bd = tmp_path / "bd.csv"
+    bd.write_bytes(BOM + (ROOT / "data" / "breakdown_paper_fig6.csv").read_bytes())
+    obs = read_breakdown_csv(bd)
+    assert len(obs) == len(read_breakdown_csv(ROOT / "data" / "breakdown_paper_fig6.csv")) > 0
