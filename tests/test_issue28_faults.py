@@ -41,3 +41,22 @@ def test_measured_csv_and_pump_table_with_a_bom_keep_their_first_column(tmp_path
     bd.write_bytes(BOM + (ROOT / "data" / "breakdown_paper_fig6.csv").read_bytes())
     obs = read_breakdown_csv(bd)
     assert len(obs) == len(read_breakdown_csv(ROOT / "data" / "breakdown_paper_fig6.csv")) > 0
+
+
+# ---- --out "" (the working directory), --out / and the home directory are refused before any work ----
+
+@pytest.mark.parametrize("out, why", [("", "empty path"), ("  ", "empty path"), ("/", "root of the file system"),
+                                      ("~home~", "home directory")])
+def test_out_empty_root_or_home_is_refused_before_any_work(tmp_path, monkeypatch, capsys, out, why):
+    from ehdflow.cli.main import main
+
+    monkeypatch.chdir(tmp_path)
+    if out == "~home~":
+        monkeypatch.setenv("HOME", str(tmp_path / "home"))
+        (tmp_path / "home").mkdir()
+        out = str(tmp_path / "home" / ".." / "home")
+    case = ROOT / "cases" / "paper_pump_ohmic.toml"
+    assert main(["run", str(case), "--out", out, "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"ehdflow: error: --out = {out!r} is invalid") and why in err[0]
+    assert sorted(p.name for p in tmp_path.rglob("*")) == (["home"] if "home" in out else [])

@@ -30,7 +30,7 @@ import sys
 import time
 from pathlib import Path
 
-from ehdflow.errors import EhdflowError
+from ehdflow.errors import CaseError, EhdflowError
 from ehdflow.io.atomic import file_digest, read_json_strict, recording, write_json_atomic
 
 LOCK_NAME = ".ehdflow.lock"
@@ -58,11 +58,36 @@ def _holder_text(path: Path) -> str:
             f"since {info.get('since', '?')}")
 
 
+def check_output_dir(directory, key: str = "--out") -> Path:
+    """``directory`` as a Path, refused (CaseError naming ``key``) when it is empty (which would mean the working
+    directory), the root of the file system or the home directory: an output folder gets a lock, a manifest
+    and stale files removed, which must never happen to ``/`` or ``~`` by a slip of the command line."""
+    text = str(directory)
+    allowed = "a folder path of its own (not empty, not the file-system root, not the home directory), e.g. out/run"
+    if not text.strip():
+        raise CaseError(key, text, allowed, "an empty path would write into the working directory")
+    d = Path(text)
+    try:
+        resolved = d.resolve()
+    except (OSError, RuntimeError):
+        return d
+    if resolved == Path(resolved.anchor):
+        raise CaseError(key, text, allowed, "that is the root of the file system")
+    try:
+        home = Path.home().resolve()
+    except (KeyError, RuntimeError, OSError):
+        home = None
+    if home is not None and resolved == home:
+        raise CaseError(key, text, allowed, "that is the home directory")
+    return d
+
+
 @contextlib.contextmanager
 def output_lock(directory, command: str | None = None):
     """Hold an exclusive lock on ``directory`` (created if missing) while the block runs.
 
-    Raises :class:`OutputLockedError` at once if another process holds it.
+    Raises :class:`OutputLockedError` at once if another process holds it, and a CaseError for an empty path,
+    the file-system root or the home directory (``check_output_dir``).
     ``directory=None`` locks nothing (for commands without ``--out``).
     """
     if directory is None:
@@ -70,7 +95,7 @@ def output_lock(directory, command: str | None = None):
         return
     import fcntl
 
-    d = Path(directory)
+    d = check_output_dir(directory)
     created = not d.exists()
     d.mkdir(parents=True, exist_ok=True)
     key = str(d.resolve())
