@@ -16,14 +16,14 @@ from pathlib import Path
 import numpy as np
 
 from ehdflow.config.files import read_toml, shipped_root
-from ehdflow.config.ring import FLOW_UNITS, ROBOT_SECTIONS, ClassifierSection, MechanismsSection
+from ehdflow.config.ring import FLOW_UNITS, PAPER_ROBOT_FILE, ROBOT_SECTIONS, ClassifierSection, MechanismsSection
 from ehdflow.config.schema import build_section
 from ehdflow.config.units import G_CM2, KV, ML, MM, MPA_S, MS, UN_M_S, G
 from ehdflow.errors import CaseError
 from ehdflow.pump.table import PumpCurve, polynomial_curve
 from rom.pump import RingPumpCurve, load_pump_file, scaled, with_pressure_per_pair
 
-PAPER_ROBOT = shipped_root() / "cases" / "ring" / "paper_robot.toml"
+PAPER_ROBOT = shipped_root() / PAPER_ROBOT_FILE
 __all__ = ["PAPER_ROBOT", "Ring", "Liquid", "Channel", "Electrodes",
            "Pump", "Drive", "Simulation", "Mechanisms", "Classifier", "RobotParams", "params_from_dict", "load_params"]
 

@@ -60,3 +60,26 @@ def test_out_empty_root_or_home_is_refused_before_any_work(tmp_path, monkeypatch
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith(f"ehdflow: error: --out = {out!r} is invalid") and why in err[0]
     assert sorted(p.name for p in tmp_path.rglob("*")) == (["home"] if "home" in out else [])
+
+
+# ---- a locked --out is reported before any heavy import ----
+
+def test_locked_out_is_reported_before_numpy_or_scipy_is_imported(tmp_path):
+    import json
+    import os
+    import subprocess
+    import sys
+
+    from ehdflow.io.outputs import output_lock
+
+    out = tmp_path / "busy"
+    code = ("import json, sys\nfrom ehdflow.cli.main import main\n"
+            "rc = main(['run', sys.argv[1], '--out', sys.argv[2], '--quiet'])\n"
+            "print(json.dumps([rc, sorted(m for m in ('numpy', 'scipy', 'numba', 'matplotlib', 'rom') "
+            "if m in sys.modules)]))\n")
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    with output_lock(out, "ehdflow pump-curve"):
+        proc = subprocess.run([sys.executable, "-c", code, str(ROOT / "cases" / "paper_pump_ohmic.toml"), str(out)],
+                              capture_output=True, text=True, env=env, timeout=60)
+    assert json.loads(proc.stdout) == [2, []]
+    assert "is in use by another ehdflow run" in proc.stderr and f"pid {os.getpid()}" in proc.stderr

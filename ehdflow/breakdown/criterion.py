@@ -28,15 +28,9 @@ from dataclasses import dataclass, replace
 from ehdflow.breakdown.data import PAPER_FIG6, PAPER_SOURCE
 from ehdflow.breakdown.law import PowerLawFit, fit_breakdown_law, fit_power_law
 from ehdflow.breakdown.peak import DEFAULT_LEVELS, peak_field_study, unit_fields
+from ehdflow.config.breakdown import CRITERIA, DEFAULT_MARGIN
 from ehdflow.config.units import KV, MM
 from ehdflow.errors import CaseError
-
-CRITERIA = {
-    "voltage": "margin = V_bd(G)/V with the fitted breakdown-voltage law",
-    "field": "margin = E_bd(G)/E_peak with the breakdown field calibrated on the converged peak field",
-    "both": "the smaller of the voltage and field margins",
-}
-DEFAULT_MARGIN = 1.2
 
 
 def check_margin(margin: float, key: str = "--margin") -> float:

@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import optimize, stats
 
+from ehdflow.config.breakdown import FIT_METHODS
 from ehdflow.config.units import KV, MM
 from ehdflow.errors import CaseError
 
@@ -38,10 +39,6 @@ from ehdflow.errors import CaseError
 LAW_UNITS = {"kV": KV, "V/m": 1.0}
 #: The law's G is in mm: metres per unit of G.
 GAP_UNIT = MM
-FIT_METHODS = {
-    "failures": "weighted least squares on the failures; withstood points checked against the fit",
-    "censored": "maximum likelihood with withstood points as lower bounds (Tobit)",
-}
 
 
 @dataclass(frozen=True)

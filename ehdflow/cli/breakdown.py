@@ -76,8 +76,7 @@ def _breakdown(ns) -> int:
 
 def add_breakdown_parser(subparsers):
     """Add the ``breakdown`` command to an argparse ``subparsers`` object; returns its parser."""
-    from ehdflow.breakdown.criterion import CRITERIA, DEFAULT_MARGIN
-    from ehdflow.breakdown.law import FIT_METHODS
+    from ehdflow.config.breakdown import CRITERIA, DEFAULT_MARGIN, FIT_METHODS
 
     p = subparsers.add_parser(
         "breakdown", help="breakdown margins per gap and voltage, and the gap to choose",

@@ -13,13 +13,15 @@ import argparse
 import json
 import math
 
-import numpy as np
-
 from ehdflow.cli.options import add_figure_option, add_quiet_option, add_values_option, parse_values, progress_for
-from ehdflow.config.ring import EXTRAPOLATIONS, check_key
+from ehdflow.config.files import shipped_root
+from ehdflow.config.ring import EXTRAPOLATIONS, PAPER_ROBOT_FILE, check_key
 from ehdflow.config.units import KV
 from ehdflow.errors import CaseError
-from rom.params import PAPER_ROBOT, load_params
+
+#: the shipped paper robot (``rom.params.PAPER_ROBOT``; not imported from rom, whose import loads SciPy: the
+#: parser stays light, so that a locked or refused --out is reported before any heavy import)
+PAPER_ROBOT = shipped_root() / PAPER_ROBOT_FILE
 
 #: default --out of each study sub-command: one folder each, so that running one after another keeps both
 #: (a run into a folder removes the files of the previous run there, ehdflow.io.outputs)
@@ -60,6 +62,8 @@ def _common(p, command: str):
 
 
 def _load(ns):
+    from rom.params import load_params
+
     return load_params(ns.params, pump_table=ns.pump_table,
                        pump_options={"extrapolate": ns.extrapolate, "response": ns.pump_response})
 
@@ -140,6 +144,8 @@ def _simulate(ns) -> int:
 
 
 def _duty_sweep(ns) -> int:
+    import numpy as np
+
     from rom import studies
 
     p = _load(ns)
@@ -156,6 +162,8 @@ def _duty_sweep(ns) -> int:
 
 
 def _regime_map(ns) -> int:
+    import numpy as np
+
     from rom import studies
 
     p = _load(ns)
@@ -173,6 +181,8 @@ def _regime_map(ns) -> int:
 
 
 def _fill_sweep(ns) -> int:
+    import numpy as np
+
     from rom import studies
 
     p = _load(ns)

@@ -16,6 +16,9 @@ from ehdflow.config.paper import PAPER_EQ8, PAPER_EQ9
 from ehdflow.config.schema import check_key as _check_key
 from ehdflow.config.schema import meta
 
+#: the shipped paper robot (``ehdflow ring --params`` default), relative to ``ehdflow.config.files.shipped_root()``
+PAPER_ROBOT_FILE = "cases/ring/paper_robot.toml"
+
 LAYOUTS = ("uniform", "arc")
 PUMP_SOURCES = ("polynomial", "table")
 EXTRAPOLATIONS = ("none", "constant", "linear")
