@@ -6,6 +6,8 @@ from pathlib import Path
 
 import pytest
 
+from ehdflow.errors import CaseError
+
 ROOT = Path(__file__).resolve().parents[1]
 BOM = b"\xef\xbb\xbf"
 
@@ -83,3 +85,21 @@ def test_locked_out_is_reported_before_numpy_or_scipy_is_imported(tmp_path):
                               capture_output=True, text=True, env=env, timeout=60)
     assert json.loads(proc.stdout) == [2, []]
     assert "is in use by another ehdflow run" in proc.stderr and f"pid {os.getpid()}" in proc.stderr
+
+
+# ---- an electrode too thick for any peak-field distance names the thickness and a non-empty range ----
+
+@pytest.mark.parametrize("overrides, t_max", [
+    (["geometry.thickness_mm=0.99", "grid.h_min_mm=0.05"], "<= 0.95 mm"),
+    (["geometry.arrangement='sandwich'", "geometry.channel_height_mm=0.65", "geometry.thickness_mm=0.3",
+      "grid.h_min_mm=0.06"], "<= 0.295 mm")])
+def test_too_thick_electrodes_name_the_thickness_and_a_non_empty_range(overrides, t_max):
+    from ehdflow.config.case import load_case
+    from ehdflow.domain.problem import build_problem
+
+    case = load_case(ROOT / "cases" / "paper_pump_ohmic.toml", overrides + ["grid.h_max_mm=0.1"])
+    with pytest.raises(CaseError) as exc:
+        build_problem(case)
+    msg = str(exc.value)
+    assert exc.value.key == "geometry.thickness_mm" and f"allowed {t_max}" in msg
+    assert "is thinner than grid.h_min_mm" in msg and "[0.05, 0.01]" not in msg

@@ -366,13 +366,32 @@ def check_peak_distance(geom: PairGeometry, distance: float, h_min: float) -> No
     The circles of radius ``distance`` [m] round the electrode edges must stay
     within half the smallest separation (else they reach the facing electrode)
     and below the liquid height above the electrodes, and be at least one cell
-    of the finest spacing ``h_min`` [m] (else no grid value lies on them).
+    of the finest spacing ``h_min`` [m] (else no grid value lies on them). When no distance can satisfy
+    both (the liquid above the electrodes, or half the separation, is below ``h_min``) the error names the
+    electrode thickness (or ``grid.h_min_mm``) and the range that leaves room, never an empty range.
     """
     name, sep = geom.smallest_separation()
-    hi = min(0.5 * sep, geom.clear_height())
+    clear = geom.clear_height()
+    hi = min(0.5 * sep, clear)
+    if hi < h_min:   # no distance fits: name the geometry (or grid) key that empties the range
+        g = geom.section
+        if clear < h_min:
+            share = 1.0 if g.arrangement == "coplanar" else 0.5
+            t_max = share * (g.channel_height_mm - h_min / MM)
+            allowed = (f"<= {t_max:.4g} mm (at most {share:g} x (channel_height_mm - grid.h_min_mm), so that at "
+                       "least one finest cell of liquid lies above the electrodes)" if t_max > 0 else
+                       "any value: the channel is no higher than one finest cell; raise "
+                       "geometry.channel_height_mm or lower grid.h_min_mm")
+            raise CaseError("geometry.thickness_mm", g.thickness_mm, allowed,
+                            f"the {clear / MM:.4g} mm of liquid above the electrodes is thinner than grid.h_min_mm "
+                            f"= {h_min / MM:.4g} mm, so no output.peak_field_distance_mm fits between them; "
+                            "or lower grid.h_min_mm")
+        raise CaseError("grid.h_min_mm", h_min / MM, f"<= {0.5 * sep / MM:.4g} mm (half the smallest separation, "
+                        f"the {SEPARATION_TEXT[name]} of {sep / MM:.4g} mm)",
+                        "no output.peak_field_distance_mm fits between the finest cell and half the separation")
     if not (h_min <= distance <= hi):
         why = (f"half the smallest separation, the {SEPARATION_TEXT[name]} of {sep / MM:g} mm"
                if 0.5 * sep <= geom.clear_height() else
                f"the {geom.clear_height() / MM:g} mm of liquid above the electrodes")
         raise CaseError("output.peak_field_distance_mm", distance / MM,
-                        f"in [{h_min / MM:g}, {hi / MM:g}] mm: at least grid.h_min_mm and at most {why}")
+                        f"in [{h_min / MM:.4g}, {hi / MM:.4g}] mm: at least grid.h_min_mm and at most {why}")
