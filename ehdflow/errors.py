@@ -16,10 +16,30 @@ class CaseError(EhdflowError, ValueError):
 
     def __init__(self, key: str, value, allowed: str, hint: str = ""):
         self.key, self.value, self.allowed = key, value, allowed
-        msg = f"{_printable(key)} = {value!r} is invalid: allowed {allowed}"
+        msg = f"{_printable(key)} = {value_text(value)} is invalid: allowed {allowed}"
         if hint:
             msg += f" ({_printable(hint)})"
         super().__init__(msg)
+
+
+def plain_value(value):
+    """``value`` with NumPy scalars and arrays (also inside lists, tuples and dicts) as plain Python numbers and
+    lists, so that a message shows ``3.0``, not ``np.float64(3.0)`` (NumPy itself is not imported)."""
+    if type(value).__module__ == "numpy" and hasattr(value, "tolist"):
+        return value.tolist()
+    if isinstance(value, list):
+        return [plain_value(v) for v in value]
+    if type(value) is tuple:
+        return tuple(plain_value(v) for v in value)
+    if isinstance(value, dict):
+        return {k: plain_value(v) for k, v in value.items()}
+    return value
+
+
+def value_text(value) -> str:
+    """The one way a value is written into an error message: ``repr`` of its plain form (``plain_value``):
+    ``3.0``, ``'ohmic'``, ``[1.0, 2.0]``."""
+    return repr(plain_value(value))
 
 
 def _printable(text) -> str:

@@ -103,3 +103,40 @@ def test_too_thick_electrodes_name_the_thickness_and_a_non_empty_range(overrides
     msg = str(exc.value)
     assert exc.value.key == "geometry.thickness_mm" and f"allowed {t_max}" in msg
     assert "is thinner than grid.h_min_mm" in msg and "[0.05, 0.01]" not in msg
+
+
+# ---- numbers in messages are plain (3.0, not np.float64(3.0)); warnings are one line without source ----
+
+def test_messages_write_numpy_numbers_as_plain_numbers():
+    import numpy as np
+
+    from ehdflow.io.atomic import NonFiniteError
+    from ehdflow.numerics.grid import graded_faces
+
+    assert str(CaseError("drive.voltage_kV", np.float64(3.0), "at most 2 kV")) == \
+        "drive.voltage_kV = 3.0 is invalid: allowed at most 2 kV"
+    assert str(CaseError("--volumes-mL", [np.float64(1.5), np.int64(2)], "finite volumes")) == \
+        "--volumes-mL = [1.5, 2] is invalid: allowed finite volumes"
+    assert "= nan is not a finite number" in str(NonFiniteError("points[0].Q", np.float64("nan")))
+    with pytest.raises(ValueError) as exc:
+        graded_faces([0.0, 1.0], [], np.float64(0.5), np.float64(0.25))
+    assert str(exc.value) == "graded faces: h_min = 0.5 is invalid: allowed 0 < h_min <= h_max = 0.25"
+    assert "np." not in str(exc.value)
+
+
+def test_cli_shows_a_warning_as_one_line_without_its_source(monkeypatch, capsys):
+    import importlib
+    import warnings
+
+    cli_main = importlib.import_module("ehdflow.cli.main")   # (ehdflow.cli.main is also the function's name)
+
+    def command(args):
+        warnings.warn("30 Hz exceeds the drive circuit's demonstrated 20 Hz (issue 28 test)", RuntimeWarning,
+                      stacklevel=2)
+        return 0
+
+    monkeypatch.setattr(cli_main, "_cmd_models", command)
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")
+        assert cli_main.main(["models"]) == 0
+    assert capsys.readouterr().err == "WARNING: 30 Hz exceeds the drive circuit's demonstrated 20 Hz (issue 28 test)\n"

@@ -25,6 +25,24 @@ def _error(text: str) -> None:
     print(f"ehdflow: error: {text}", file=sys.stderr)
 
 
+def show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """``warnings.showwarning`` of the command line: one line ``WARNING: <message>`` on stderr, without the
+    file, line number, category and source line of Python's default format (installed by ``main``)."""
+    stream = sys.stderr if file is None else file
+    try:
+        stream.write(f"WARNING: {message}\n")
+        stream.flush()
+    except (OSError, ValueError):  # a closed or broken stderr: the warning is lost, the run goes on
+        pass
+
+
+def plain_warnings() -> None:
+    """Show every Python warning of this process as ``show_warning`` does."""
+    import warnings
+
+    warnings.showwarning = show_warning
+
+
 def exit_code(func):
     """Wrap a command ``func(args) -> int`` so that every error becomes one line and its exit code."""
 

@@ -11,7 +11,7 @@ import argparse
 
 from ehdflow._version import __version__
 from ehdflow.cli.breakdown import add_breakdown_parser
-from ehdflow.cli.errors import exit_code
+from ehdflow.cli.errors import exit_code, plain_warnings
 from ehdflow.cli.options import (
     add_figure_option,
     add_quiet_option,
@@ -141,4 +141,5 @@ def main(argv=None) -> int:
         parser.print_help()
         return 0
     apply_figure_format(args)
+    plain_warnings()
     return exit_code(args.func)(args)

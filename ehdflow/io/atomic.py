@@ -19,7 +19,7 @@ import os
 import tempfile
 from pathlib import Path
 
-from ehdflow.errors import EhdflowError
+from ehdflow.errors import EhdflowError, value_text
 
 #: the top-level key that lists the non-finite numbers written as null
 NON_FINITE_KEY = "non_finite_values"
@@ -31,7 +31,7 @@ class NonFiniteError(EhdflowError, ValueError):
     def __init__(self, where: str, value, target: str = ""):
         self.where, self.value = where, value
         to = f" to {target}" if target else ""
-        super().__init__(f"{where} = {value!r} is not a finite number and cannot be written{to} "
+        super().__init__(f"{where} = {value_text(value)} is not a finite number and cannot be written{to} "
                          "(JSON has no NaN or infinity)")
 
 

@@ -11,6 +11,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ehdflow.errors import value_text
+
 
 def _readonly(a) -> np.ndarray:
     a = np.ascontiguousarray(a, dtype=float)
@@ -129,13 +131,15 @@ def graded_faces(breakpoints, refine_at, h_min: float, h_max: float, growth: flo
     bp = np.unique(np.asarray(breakpoints, dtype=float))
     pts = np.asarray(refine_at, dtype=float)
     if not (0 < h_min <= h_max):
-        raise ValueError(f"graded faces: h_min = {h_min!r} is invalid: allowed 0 < h_min <= h_max = {h_max}")
+        raise ValueError(f"graded faces: h_min = {value_text(h_min)} is invalid: allowed 0 < h_min <= h_max = "
+                         f"{value_text(h_max)}")
     if not (1.0 <= growth <= 2.0):
-        raise ValueError(f"graded faces: growth = {growth!r} is invalid: allowed 1.0 to 2.0")
+        raise ValueError(f"graded faces: growth = {value_text(growth)} is invalid: allowed 1.0 to 2.0")
     for point, h_layer, g_layer in layers:
         if not (0 < h_layer <= h_max) or not (1.0 <= g_layer <= 2.0):
-            raise ValueError(f"graded faces: layer at {point!r} with h = {h_layer!r}, growth = {g_layer!r} is "
-                             f"invalid: allowed 0 < h <= h_max = {h_max} and growth 1.0 to 2.0")
+            raise ValueError(f"graded faces: layer at {value_text(point)} with h = {value_text(h_layer)}, growth = "
+                             f"{value_text(g_layer)} is invalid: allowed 0 < h <= h_max = {value_text(h_max)} and "
+                             "growth 1.0 to 2.0")
     faces = [bp[:1]]
     for a, b in zip(bp[:-1], bp[1:]):
         s = np.linspace(a, b, 2001)
