@@ -78,10 +78,13 @@ class SolverSection:
 
     linear_solver: str = meta("multigrid", choices=LINEAR_SOLVERS,
                               doc="multigrid-preconditioned CG (numba), scipy's direct spsolve, or pyamg "
-                                  "(if installed)")
+                                  "(if installed); the ohmic potential solve only: a space-charge model refuses a "
+                                  "value other than the default")
     backend: str = meta("numba", choices=BACKENDS, doc="kernel implementation")
-    tol: float = meta(1e-10, "", "relative residual of each linear solve", lo=1e-15, hi=1e-2)
-    max_iterations: int = meta(200, "", "iterations of each linear solve", lo=1, hi=100000)
+    tol: float = meta(1e-10, "", "relative residual of each linear solve (ohmic potential only, like "
+                      "linear_solver)", lo=1e-15, hi=1e-2)
+    max_iterations: int = meta(200, "", "iterations of each linear solve (ohmic potential only, like "
+                               "linear_solver)", lo=1, hi=100000)
     nonlinear_tol: float = meta(1e-8, "", "relative potential change that ends a nonlinear iteration",
                                 lo=1e-14, hi=1e-1)
     max_nonlinear: int = meta(60, "", "nonlinear (Picard) iterations", lo=1, hi=10000)

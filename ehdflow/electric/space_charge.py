@@ -22,7 +22,7 @@ from ehdflow.electric.ohmic import ohmic_groups
 from ehdflow.electric.onsager import onsager_factor
 from ehdflow.electric.registry import register
 from ehdflow.electric.result import ElectricResult, force_integrals
-from ehdflow.errors import ConvergenceError
+from ehdflow.errors import CaseError, ConvergenceError
 from ehdflow.numerics.diffusion import assemble_diffusion
 
 
@@ -40,7 +40,10 @@ class _SpaceChargeModel:
         self._cache = {}
 
     def system(self, problem, case, voltage):
-        """The potential–charge system of ``problem`` and ``case`` configured for ``voltage`` [V] (cached)."""
+        """The potential–charge system of ``problem`` and ``case`` configured for ``voltage`` [V] (cached).
+
+        A CaseError (``check_solver_keys``) for a case that sets a ``[solver]`` key these models do not use."""
+        check_solver_keys(case, self.name)
         key = (id(problem), case.input_hash())
         sysm = self._cache.get(key)
         if sysm is None:
@@ -132,7 +135,7 @@ class _SpaceChargeModel:
         return ElectricResult(phi=phi, Ex=Ex, Ey=Ey, charge=q, fx=fx, fy=fy, currents=currents, peak_field=peak,
                               peak_field_location=loc, midgap_wall_field=mid, peak_field_arc_max=arc_max,
                               scalars=scalars, groups=groups,
-                              diagnostics=diag, notes=self.notes(case) + _ignored_solver_keys(case),
+                              diagnostics=diag, notes=self.notes(case),
                               extra_fields=dens if len(dens) > 1 else {},
                               state={"model": self.name, "voltage": voltage, "x": x})
 
@@ -143,19 +146,28 @@ class _SpaceChargeModel:
         return []
 
 
-def _ignored_solver_keys(case) -> list[str]:
-    """A note naming the ``[solver]`` keys a space-charge model does not use, when the case sets them."""
+#: the ``[solver]`` keys of the potential's linear solve, which the space-charge models do not use
+LINEAR_SOLVER_KEYS = ("linear_solver", "tol", "max_iterations")
+
+
+def check_solver_keys(case, model: str) -> None:
+    """Refuse a case that sets ``solver.linear_solver``, ``solver.tol`` or ``solver.max_iterations`` away from
+    its default for a space-charge ``model``: their coupled potential–charge system is solved by Newton with a
+    sparse direct LU, so these keys would be ignored; a CaseError names the first such key, its value and
+    every key set (``solver.nonlinear_tol``, ``solver.max_nonlinear`` and ``solver.backend`` do apply)."""
     from ehdflow.config.sections import SolverSection
 
     default = SolverSection()
-    unused = [k for k in ("linear_solver", "tol", "max_iterations")
-              if getattr(case.solver, k) != getattr(default, k)]
+    unused = [k for k in LINEAR_SOLVER_KEYS if getattr(case.solver, k) != getattr(default, k)]
     if not unused:
-        return []
-    verb = "is" if len(unused) == 1 else "are"
-    return ["solver." + ", solver.".join(unused) + f" {verb} not used by the space-charge models (their coupled "
-            "system is solved by Newton with a sparse direct LU; solver.nonlinear_tol, solver.max_nonlinear and "
-            "solver.backend apply)"]
+        return
+    first = unused[0]
+    raise CaseError(f"solver.{first}", getattr(case.solver, first),
+                    f"the default {getattr(default, first)!r} with electric.model = {model!r}",
+                    "solver." + ", solver.".join(unused) + f" {'is' if len(unused) == 1 else 'are'} not used by the "
+                    "space-charge models (their coupled system is solved by Newton with a sparse direct LU): "
+                    "remove " + ("it" if len(unused) == 1 else "them") + "; solver.nonlinear_tol, "
+                    "solver.max_nonlinear and solver.backend apply")
 
 
 def _eps_D(case):
