@@ -140,3 +140,47 @@ def test_cli_shows_a_warning_as_one_line_without_its_source(monkeypatch, capsys)
         warnings.simplefilter("always")
         assert cli_main.main(["models"]) == 0
     assert capsys.readouterr().err == "WARNING: 30 Hz exceeds the drive circuit's demonstrated 20 Hz (issue 28 test)\n"
+
+
+# ---- two case files with the same inputs under different names: computed once, both get their outputs ----
+
+def _fake_curve_worker(payload, cache_dir):
+    """A pump-curve worker without the solve: writes the files a curve has (so the test stays fast)."""
+    from ehdflow.io.atomic import write_json_atomic, write_text_atomic
+
+    out = Path(payload["out"])
+    points = [{"voltage_kV": v, "pressure_Pa": 2.0 * v, "flow_rate_mL_min": 0.1 * v} for v in (1.0, 2.0)]
+    write_text_atomic(out / "pump_curve.csv", "voltage_kV,pressure_Pa,flow_rate_mL_min\n1,2,0.1\n2,4,0.2\n")
+    write_json_atomic(out / "pump_curve.json", {"points": points, "config": {"geometry": {"gap_mm": 1.2}}})
+    fit = {"a": 1.0, "b": 0.0}
+    return {"out": payload["out"], "fits": {"pressure_Pa": fit, "flow_rate_mL_min": fit}, "breakdown_marked": [],
+            "points": 2, "validity_warnings": []}
+
+
+def test_identical_cases_under_two_names_both_get_their_outputs(tmp_path, monkeypatch, capsys):
+    import json
+
+    from ehdflow.cli.main import main
+    from ehdflow.jobs import pump_curve as job
+
+    text = (ROOT / "cases" / "paper_pump_ohmic.toml").read_text().replace('file = "../geometries/',
+                                                                          f'file = "{ROOT}/geometries/')
+    a, b = tmp_path / "first.toml", tmp_path / "second.toml"
+    a.write_text(text)
+    b.write_text(text)
+    calls = []
+    monkeypatch.setattr(job, "curve_worker", lambda p, c: calls.append(p["label"]) or _fake_curve_worker(p, c))
+    out = tmp_path / "pc"
+    for run in range(2):   # computed, then cached: both folders every time
+        assert main(["pump-curve", str(a), str(b), "--out", str(out), "--workers", "0", "--quiet"]) == 0
+        record = json.loads((out / "pump_curves.json").read_text())["curves"]
+        assert {k: (v["status"], Path(v["out"]).name) for k, v in record.items()} == \
+            {"first": ("ok", "first"), "second": ("ok", "second")}
+        assert record["second"]["same_inputs_as"] == "first" and "same_inputs_as" not in record["first"]
+        for name in ("first", "second"):
+            assert json.loads((out / name / "pump_curve.json").read_text())["points"][1]["pressure_Pa"] == 4.0
+            assert (out / name / "pump_curve.csv").read_text().startswith("voltage_kV,")
+        manifest = json.loads((out / ".ehdflow-manifest.json").read_text())["files"]
+        assert {"first/pump_curve.json", "second/pump_curve.json", "pump_curves_combined.png"} <= set(manifest)
+    assert calls == ["first"]
+    assert "computed once" in capsys.readouterr().err

@@ -50,9 +50,9 @@ def _cmd_pump_curve(args) -> int:
                                      scheduler=args.scheduler, progress=not args.quiet, points=points)
     warned = set()
     for t in tasks:
-        if t.key not in res.results:
+        r = record[t.label]
+        if r["status"] != "ok":
             continue
-        r = res.results[t.key]
         fp, fq = r["fits"]["pressure_Pa"], r["fits"]["flow_rate_mL_min"]
         out(f"{t.label}: P = {poly_text(fp['a'], fp['b'])} [Pa], Q = {poly_text(fq['a'], fq['b'])} "
             f"[mL/min] (V in kV) -> {r['out']}")

@@ -65,13 +65,31 @@ def pump_curve_tasks(paths, out, overrides=(), progress: bool = False, points=No
     return tasks
 
 
+def copy_outputs(rec: dict, root: Path, folders, target) -> list[Path]:
+    """Copy the files a sweep record vouches for (``rec["outputs"]``, relative to ``root``) from the one of
+    ``folders`` that holds them into ``target``, keeping their paths inside it (atomically, so this run's
+    manifest lists them); returns the files written. For tasks with the same inputs under different names:
+    the sweep computes one, and each gets its own copy of the outputs."""
+    from ehdflow.io.atomic import write_bytes_atomic
+    from ehdflow.sweep.cache import absolute_outputs
+
+    files = absolute_outputs(rec, root)
+    target = Path(target).resolve()
+    for folder in (Path(f).resolve() for f in folders):
+        if folder == target or not files or not all(f.resolve().is_relative_to(folder) for f in files):
+            continue
+        return [write_bytes_atomic(target / f.resolve().relative_to(folder), f.read_bytes()) for f in files]
+    return []
+
+
 def pump_curves(paths, out, overrides=(), workers=None, scheduler=None, progress=True, points=None):
     """Compute the pump curve of every case in ``paths`` into ``out``; returns ``(tasks, SweepResult, record)``.
 
     ``record`` (also ``out/pump_curves.json``) maps each case label to its status, output folder and fits,
-    or to its error, beside the metadata of every ehdflow JSON. With more than one curve
-    ``out/pump_curves_combined.png`` compares them. ``progress``: the sweep's bar and each curve's per-voltage
-    lines on stderr. ``points``: see ``pump_curve_tasks``.
+    or to its error, beside the metadata of every ehdflow JSON. A case with the same inputs as an earlier one
+    is computed once and gets a copy of its files in its own folder (``same_inputs_as`` names the earlier
+    label). With more than one curve ``out/pump_curves_combined.png`` compares them. ``progress``: the sweep's
+    bar and each curve's per-voltage lines on stderr. ``points``: see ``pump_curve_tasks``.
     """
     from ehdflow.io.metadata import hash_inputs
     from ehdflow.pump.report import plot_combined
@@ -79,11 +97,22 @@ def pump_curves(paths, out, overrides=(), workers=None, scheduler=None, progress
     out = Path(out)
     tasks = pump_curve_tasks(list(paths), out, overrides, progress, points)
     res = run_sweep(tasks, curve_worker, out / ".cache", workers=workers, scheduler=scheduler, progress=progress)
+    first: dict = {}   # key -> the label of the first task with it (the one the sweep computed)
+    per_task: dict = {}
     for t in tasks:  # a cached result names the folder it was computed in: report where it is now (moved --out)
-        if t.key in res.results:
-            res.results[t.key] = {**res.results[t.key], "out": t.payload["out"]}
-    done = [(t.label, res.results[t.key]) for t in tasks if t.key in res.results]
-    record = {t.label: ({"status": "ok", **res.results[t.key]} if t.key in res.results else
+        if t.key not in res.results or t.label in per_task:   # (the same file given twice: one label, one folder)
+            continue
+        per_task[t.label] = {**res.results[t.key], "out": t.payload["out"]}
+        # the same inputs under several names are computed once: each of their folders gets the files
+        copy_outputs(res.records.get(t.key) or {}, out, [u.payload["out"] for u in tasks if u.key == t.key],
+                     t.payload["out"])
+        if t.key not in first:
+            first[t.key] = t.label
+            res.results[t.key] = per_task[t.label]
+        else:
+            per_task[t.label]["same_inputs_as"] = first[t.key]
+    done = [(t.label, per_task[t.label]) for t in tasks if t.label in per_task]
+    record = {t.label: ({"status": "ok", **per_task[t.label]} if t.label in per_task else
                         {"status": "failed", "error": failure_text(res.failures.get(t.key))}) for t in tasks}
     config = {"curves": [{"label": t.label, "case": t.payload["case"], "overrides": t.payload["overrides"],
                           "input_hash": t.payload["input_hash"]} for t in tasks],
