@@ -66,6 +66,14 @@ class ConvergenceError(EhdflowError, RuntimeError):
             f"residual history (first/last 5): {self._summary()}" + (f"; try: {hint}" if hint else "")
         )
 
+    def add_context(self, text: str) -> "ConvergenceError":
+        """Put ``text`` (where the solve was: a voltage, a state) in front of the message; returns ``self``, so
+        that ``raise exc.add_context(...)`` keeps the traceback. Contexts added on the way out read outermost
+        first: ``pump curve 'x' at 3 kV: blocked state (Q = 0): coupled Newton … did not converge …``."""
+        self.context = [text, *getattr(self, "context", [])]
+        self.args = (f"{text}: {self.args[0]}" if self.args else text,)
+        return self
+
     def _summary(self) -> str:
         h = self.history
         pick = h if len(h) <= 10 else h[:5] + h[-5:]

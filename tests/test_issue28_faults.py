@@ -184,3 +184,60 @@ def test_identical_cases_under_two_names_both_get_their_outputs(tmp_path, monkey
         assert {"first/pump_curve.json", "second/pump_curve.json", "pump_curves_combined.png"} <= set(manifest)
     assert calls == ["first"]
     assert "computed once" in capsys.readouterr().err
+
+
+# ---- a convergence error inside a pump curve names the curve, the voltage and the state ----
+
+def test_convergence_error_in_a_pump_curve_names_voltage_and_state(monkeypatch):
+    import types
+
+    from ehdflow.config.case import load_case
+    from ehdflow.coupled.pair import CoupledPair
+    from ehdflow.errors import ConvergenceError
+    from ehdflow.pump import curve
+
+    case = load_case(ROOT / "cases" / "paper_pump_injection.toml",
+                     ["case.name='injection pump'", "pump.voltage_min_kV=2", "pump.voltage_max_kV=3",
+                      "pump.voltage_step_kV=1", "grid.h_min_mm=0.05", "grid.h_max_mm=0.2"])
+
+    def point(problem, case, voltage, model, state=None, log=None):
+        pair = CoupledPair(problem, case, model)
+
+        def solve_state(branch, V):
+            if branch == "blocked":
+                raise ConvergenceError("coupled Newton (blocked state)", [1.0, 0.5], 1e-8)
+            return types.SimpleNamespace(flow_rate=1e-6)
+
+        pair.solve_state = solve_state
+        return pair.point(voltage)
+
+    monkeypatch.setattr(curve, "pair_pump_point", point)
+    with pytest.raises(ConvergenceError) as exc:
+        curve.compute_levels(case, [0])
+    assert str(exc.value).startswith("pump curve 'injection pump' at 2 kV (case grid): blocked state "
+                                     "(Q = 0): coupled Newton (blocked state) did not converge: residual 5.000e-01 "
+                                     "after 2 iterations")
+    assert exc.value.context[1] == "blocked state (Q = 0)" and exc.value.history == [1.0, 0.5]
+
+
+def test_state_names_of_the_characteristic():
+    from ehdflow.coupled.pair import branches, state_text
+
+    assert [state_text(b) for b in branches(4)] == [
+        "free state (G = 0)", "prescribed-flow state (Q = 0.6667 Q0)", "matched state (Q = Q0/2)",
+        "prescribed-flow state (Q = 0.3333 Q0)", "blocked state (Q = 0)"]
+
+
+def test_one_way_convergence_error_names_the_electric_solve():
+    import types
+
+    from ehdflow.coupled.one_way import one_way_coupling
+    from ehdflow.errors import ConvergenceError
+
+    def solve(problem, case, voltage, state=None):
+        raise ConvergenceError("unipolar_injection Newton", [2.0], 1e-8)
+
+    with pytest.raises(ConvergenceError) as exc:
+        one_way_coupling(None, None, 2e3, types.SimpleNamespace(solve=solve))
+    assert str(exc.value).startswith("electric solve (before the flow states): unipolar_injection Newton did not "
+                                     "converge: residual 2.000e+00 after 1 iterations")

@@ -61,8 +61,14 @@ def flow_characteristic(problem, case, result) -> PairCharacteristic:
 
 def one_way_coupling(problem, case, voltage: float, model, state=None) -> CouplingSolve:
     """One electric solve of ``model`` at ``voltage`` [V] (from ``state``), then the flow in its force."""
-    electric = model.solve(problem, case, voltage, state=state)
-    pc = flow_characteristic(problem, case, electric)
+    try:
+        electric = model.solve(problem, case, voltage, state=state)
+    except ConvergenceError as exc:
+        raise exc.add_context("electric solve (before the flow states)") from None
+    try:
+        pc = flow_characteristic(problem, case, electric)
+    except ConvergenceError as exc:
+        raise exc.add_context("flow of the free (G = 0) and blocked (Q = 0) states") from None
     return CouplingSolve(electric, pc, (pc.blocked_pressure_rise, pc.free_flow_rate))
 
 

@@ -77,6 +77,18 @@ def flow_fractions(points: int) -> dict:
     return {(MATCHED if f == 0.5 else f"flow_{f:.4g}"): f for f in sorted(fr, reverse=True)}
 
 
+def state_text(branch: str) -> str:
+    """How a message names ``branch``'s state: ``free state (G = 0)``, ``matched state (Q = Q0/2)``,
+    ``blocked state (Q = 0)``, ``prescribed-flow state (Q = 0.75 Q0)``."""
+    if branch == "free":
+        return "free state (G = 0)"
+    if branch == "blocked":
+        return "blocked state (Q = 0)"
+    if branch == MATCHED:
+        return "matched state (Q = Q0/2)"
+    return f"prescribed-flow state (Q = {branch.removeprefix('flow_')} Q0)"
+
+
 def branches(points: int) -> tuple:
     """Solve order of the states at one voltage: free, prescribed flows (largest first), blocked."""
     return ("free", *flow_fractions(points), "blocked")
@@ -500,16 +512,25 @@ class CoupledPair:
     def steady_free_and_blocked(self, voltage) -> tuple:
         """Steady Q₀ [m²/s] and Δp₀ per pair [Pa] at ``voltage`` [V]: the free state, then the blocked one
         continued from it in Q (no stability check, no time average: a grid study's pair of numbers)."""
-        x, _ = self.steady("free", voltage)
+        try:
+            x, _ = self.steady("free", voltage)
+        except ConvergenceError as exc:
+            raise exc.add_context(state_text("free")) from None
         self._q0 = q0 = self.observe("free")(x)
-        x, _ = self.steady("blocked", voltage)
+        try:
+            x, _ = self.steady("blocked", voltage)
+        except ConvergenceError as exc:
+            raise exc.add_context(state_text("blocked")) from None
         return q0, self.observe("blocked")(x)
 
     def point(self, voltage):
         """The states at ``voltage`` [V] in solve order (``branches``): {branch: CoupledState}."""
         out = {}
         for branch in self.branches:
-            out[branch] = st = self.solve_state(branch, voltage)
+            try:
+                out[branch] = st = self.solve_state(branch, voltage)
+            except ConvergenceError as exc:   # name the state; the pump curve adds the voltage
+                raise exc.add_context(state_text(branch)) from None
             if branch == "free":
                 self._q0 = st.flow_rate
         return out

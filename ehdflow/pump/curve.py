@@ -24,6 +24,7 @@ from ehdflow.config.schema import section_dict
 from ehdflow.config.units import KV, ML_PER_MIN, MM, UA
 from ehdflow.domain.problem import build_problem
 from ehdflow.electric.registry import get_model
+from ehdflow.errors import ConvergenceError
 from ehdflow.numerics.gci import grid_convergence
 from ehdflow.pump.grid_band import grid_band_columns, stored_grid_study
 from ehdflow.pump.operating import operating_columns
@@ -127,7 +128,11 @@ def compute_levels(case, levels, cache_dir=None, log=None, progress=None, detail
                     rec = None
             if rec is None:
                 t0 = time.perf_counter()
-                pt = pair_pump_point(problem, case, float(V), model, state=state, log=detail)
+                try:
+                    pt = pair_pump_point(problem, case, float(V), model, state=state, log=detail)
+                except ConvergenceError as exc:   # which voltage (and grid) of the curve did not converge
+                    grid = "case grid" if not level else f"case grid refined {2 ** int(level)}x"
+                    raise exc.add_context(f"pump curve {case.case.name!r} at {V / KV:g} kV ({grid})") from None
                 state = pt.state
                 rec = point_record(case, problem, pt, float(V))
                 if cache:
