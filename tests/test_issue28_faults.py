@@ -241,3 +241,77 @@ def test_one_way_convergence_error_names_the_electric_solve():
         one_way_coupling(None, None, 2e3, types.SimpleNamespace(solve=solve))
     assert str(exc.value).startswith("electric solve (before the flow states): unipolar_injection Newton did not "
                                      "converge: residual 2.000e+00 after 1 iterations")
+
+
+# ---- solver states are stored as npz whose digest covers their key and voltage ----
+
+def test_stored_state_round_trips_exactly_without_pickle(tmp_path):
+    import zipfile
+
+    import numpy as np
+
+    from ehdflow.sweep.cache import PointCache
+
+    x = np.linspace(0.0, 1.0, 5) / 3.0
+    state = {"memory": {"free": [(1000.0, x), (1500.0, 2 * x)], "blocked": []}, "solver": "auto",
+             "check_stability": True, "max_iter": 40, "_q0": 1.234e-7, "_dv": {"free": 250.0}, "none": None,
+             "scalar": np.float64(0.1), "ints": np.arange(3)}
+    pc = PointCache(tmp_path)
+    path = pc.put_state("k1", state, 1500.0)
+    assert path.name == "k1.state.npz" and zipfile.is_zipfile(path)
+    with np.load(path, allow_pickle=False) as z:   # no pickled object inside
+        assert sorted(z.files) == ["a0", "a1", "a2", "a3", "meta"]
+    found, back = pc.get_state("k1", 1500.0)
+    assert found and back["memory"]["free"][1][0] == 1500.0 and isinstance(back["memory"]["free"][0], tuple)
+    assert back["memory"]["free"][1][1].tobytes() == (2 * x).tobytes() and back["memory"]["blocked"] == []
+    assert (back["solver"], back["check_stability"], back["max_iter"], back["_q0"], back["none"]) == \
+        ("auto", True, 40, 1.234e-7, None)
+    assert back["scalar"] == 0.1 and back["ints"].dtype == np.arange(3).dtype
+    assert pc.put_state("k2", {"f": lambda: 0}, 1.0) is None and not pc.state_path("k2").exists()
+
+
+def test_stored_state_of_another_key_or_voltage_or_edited_is_refused(tmp_path):
+    import io
+
+    import numpy as np
+
+    from ehdflow.sweep.cache import PointCache
+
+    pc = PointCache(tmp_path)
+    pc.put_state("k1", {"x": np.ones(4)}, 1000.0)
+    pc.put_state("k2", {"x": np.zeros(4)}, 2000.0)
+    swapped = pc.state_path("k1").read_bytes()
+    pc.state_path("k2").write_bytes(swapped)                  # k1's state under k2's name
+    assert pc.get_state("k2", 2000.0) == (False, None) and pc.get_state("k2", 1000.0) == (False, None)
+    assert pc.get_state("k1", 2000.0) == (False, None)         # the right key, another voltage
+    assert pc.get_state("k1", 1000.0)[0]
+    with np.load(io.BytesIO(swapped), allow_pickle=False) as z:   # an edited array under the original digest
+        arrays = {n: z[n] for n in z.files}
+    arrays["a0"] = arrays["a0"] * 2.0
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    pc.state_path("k1").write_bytes(buf.getvalue())
+    assert pc.get_state("k1", 1000.0) == (False, None)
+
+
+def test_coupled_pair_state_survives_the_store(tmp_path):
+    import numpy as np
+
+    from ehdflow.config.case import load_case
+    from ehdflow.coupled.pair import CoupledPair
+    from ehdflow.pump.pair import restored_state, stored_state
+    from ehdflow.sweep.cache import PointCache
+
+    case = load_case(ROOT / "cases" / "paper_pump_injection.toml")
+    pair = CoupledPair(None, case, None)
+    pair.memory["free"] = [(2000.0, np.arange(6.0)), (3000.0, np.arange(6.0) * 1.5)]
+    pair._q0, pair._dv = 3.5e-8, {"free": 500.0}
+    pc = PointCache(tmp_path)
+    pc.put_state("k", stored_state(pair), 3000.0)
+    found, tree = pc.get_state("k", 3000.0)
+    back = restored_state(tree)
+    assert found and isinstance(back, CoupledPair) and back.problem is None and back._q0 == 3.5e-8
+    V, x = back.memory["free"][1]
+    assert V == 3000.0 and x.tobytes() == (np.arange(6.0) * 1.5).tobytes()
+    assert back._dv == {"free": 500.0} and back.tol == pair.tol and back.memory.keys() == pair.memory.keys()
+    assert restored_state(stored_state({"x": np.ones(2)}))["x"].tolist() == [1.0, 1.0]

@@ -191,9 +191,9 @@ def test_point_cache_keeps_solver_states_intact(tmp_path):
 
     pc = PointCache(tmp_path)
     state = {"phi": np.linspace(0.0, 1.0, 7) / 3.0, "iterations": 4}
-    pc.put_state("k", state)
-    found, back = pc.get_state("k")
+    pc.put_state("k", state, 1e3)
+    found, back = pc.get_state("k", 1e3)
     assert found and back["iterations"] == 4 and back["phi"].tobytes() == state["phi"].tobytes()
     raw = pc.state_path("k").read_bytes()
     pc.state_path("k").write_bytes(raw[:-3] + b"xyz")  # damaged: not used
-    assert pc.get_state("k") == (False, None) and pc.get_state("missing") == (False, None)
+    assert pc.get_state("k", 1e3) == (False, None) and pc.get_state("missing", 1e3) == (False, None)

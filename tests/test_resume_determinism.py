@@ -31,6 +31,6 @@ def test_resumed_curve_is_bit_identical(tmp_path):
     resumed = _rows(full, tmp_path / "b")
     assert resumed == uninterrupted  # exact: no tolerance
     # the same with the stored states lost: the cached points are recomputed, still identical
-    for f in (tmp_path / "b").glob("*.state.pickle"):
+    for f in (tmp_path / "b").glob("*.state.npz"):
         f.unlink()
     assert _rows(full, tmp_path / "b") == uninterrupted

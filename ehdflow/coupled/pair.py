@@ -134,6 +134,21 @@ class CoupledPair:
         self.__dict__.update(d)
         self.problem = self.case = self.model = self.system = self.log = None
 
+    def stored(self) -> dict:
+        """The continuation state as a plain tree (the branches' memory and the solver settings: dicts, lists,
+        tuples, arrays, numbers), for a store without pickle (``ehdflow.sweep.cache.PointCache.put_state``)."""
+        return self.__getstate__()
+
+    @classmethod
+    def from_stored(cls, tree: dict) -> "CoupledPair":
+        """The unattached pair of a ``stored()`` tree (``attach`` it to its problem before use)."""
+        if not isinstance(tree, dict) or not isinstance(tree.get("memory"), dict) \
+                or any(k not in cls._KEEP for k in tree):
+            raise ValueError("not a stored coupled-pair state")
+        pair = cls.__new__(cls)
+        pair.__setstate__(dict(tree))
+        return pair
+
     def attach(self, problem, case, model, log=None):
         """Re-attach an unpickled state to its problem (the next voltage continues from its memory)."""
         self.problem, self.case, self.model, self.log = problem, case, model, log

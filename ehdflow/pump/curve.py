@@ -28,7 +28,7 @@ from ehdflow.errors import ConvergenceError
 from ehdflow.numerics.gci import grid_convergence
 from ehdflow.pump.grid_band import grid_band_columns, stored_grid_study
 from ehdflow.pump.operating import operating_columns
-from ehdflow.pump.pair import pair_pump_point
+from ehdflow.pump.pair import pair_pump_point, restored_state, stored_state
 from ehdflow.pump.scaling import PumpScaling, scale_to_pump
 from ehdflow.pump.table import INTERVAL_COLUMNS
 from ehdflow.sweep.cache import PointCache
@@ -121,11 +121,14 @@ def compute_levels(case, levels, cache_dir=None, log=None, progress=None, detail
             key = task_key(base, "pump-point", int(level), float(V))
             rec = cache.get(key) if cache else None
             if rec is not None:  # resume from the stored state, so the next voltage starts as it would have
-                found, saved = cache.get_state(key)
+                found, saved = cache.get_state(key, float(V))
                 if found:
-                    state = saved
-                else:  # no state stored: recompute, so the chain of starting states stays the same
-                    rec = None
+                    try:
+                        state = restored_state(saved)
+                    except ValueError:
+                        found = False
+                if not found:  # no state stored (or not this point's): recompute, so the chain of starting
+                    rec = None  # states stays the same
             if rec is None:
                 t0 = time.perf_counter()
                 try:
@@ -137,7 +140,7 @@ def compute_levels(case, levels, cache_dir=None, log=None, progress=None, detail
                 rec = point_record(case, problem, pt, float(V))
                 if cache:
                     cache.put(key, rec)
-                    cache.put_state(key, state)
+                    cache.put_state(key, stored_state(state), float(V))
                     rec = cache.get(key) or rec  # the stored record (strict JSON), exactly as a resumed run reads it
                 if log:
                     log(f"    {case.case.name}: {V / KV:g} kV (grid +{level}) done in "

@@ -155,6 +155,28 @@ def validity_warnings(case, scalars) -> list[str]:
     return out
 
 
+def stored_state(state):
+    """A pump point's ``.state`` (a ``CoupledPair``, an electric state dict or None) as the plain tree the point
+    cache stores without pickle; ``restored_state`` turns it back."""
+    from ehdflow.coupled.pair import CoupledPair
+
+    if isinstance(state, CoupledPair):
+        return {"coupled_pair": state.stored()}
+    return {"plain": state}
+
+
+def restored_state(tree):
+    """The state of a ``stored_state`` tree (a ``CoupledPair`` unattached until the next point attaches it);
+    ValueError for a tree that is neither."""
+    from ehdflow.coupled.pair import CoupledPair
+
+    if isinstance(tree, dict) and set(tree) == {"coupled_pair"}:
+        return CoupledPair.from_stored(tree["coupled_pair"])
+    if isinstance(tree, dict) and set(tree) == {"plain"}:
+        return tree["plain"]
+    raise ValueError("not a stored pump-point state")
+
+
 def coupled_pump_point(problem, case, voltage: float, model, state=None, log=None) -> PumpPoint:
     """The two-way point: the coupled states of the characteristic, free to blocked (``ehdflow.coupled.pair``)."""
     from ehdflow.coupled.pair import CoupledPair

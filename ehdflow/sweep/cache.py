@@ -158,37 +158,136 @@ class PointCache:
         return self.get(key) is not None
 
     def state_path(self, key: str) -> Path:
-        """File of the solver state stored beside entry ``key``."""
-        return self.dir / f"{check_key(key)}.state.pickle"
+        """File of the solver state stored beside entry ``key`` (NumPy ``.npz``, no pickle)."""
+        return self.dir / f"{check_key(key)}.state.npz"
 
-    def put_state(self, key: str, state) -> Path | None:
-        """Store a solver state (any picklable object, e.g. NumPy arrays) beside entry ``key``, with a checksum.
+    def put_state(self, key: str, state, voltage: float) -> Path | None:
+        """Store a solver state beside entry ``key``, for ``voltage`` [V], as ``.npz`` (``state_npz_bytes``).
 
         The state lets a resumed run start the next point from exactly the
         state an uninterrupted run would have, so it gives bit-identical results.
-        The cache is this run's own output, so pickle (which can run code when
-        read) is as trusted as the rest of the directory.
+        ``state`` is a tree of dicts, lists, tuples, NumPy arrays and plain scalars (see ``state_npz_bytes``);
+        anything else is not stored (None: that point is then recomputed on resume). Its digest covers the
+        key and the voltage, so a state stored for another point is never taken for this one.
         """
-        import pickle
-
         from ehdflow.io.atomic import write_bytes_atomic
 
         try:
-            blob = pickle.dumps(state, protocol=4)
-        except Exception:  # noqa: BLE001 - an unpicklable state just cannot be resumed from
+            blob = state_npz_bytes(state, key, voltage)
+        except (TypeError, ValueError):  # a state outside the tree types just cannot be resumed from
             return None
-        digest = hashlib.sha256(blob).hexdigest().encode()
-        return write_bytes_atomic(self.state_path(key), digest + b"\n" + blob)
+        return write_bytes_atomic(self.state_path(key), blob)
 
-    def get_state(self, key: str):
-        """``(True, state)`` stored by ``put_state`` if present and intact, else ``(False, None)``."""
-        import pickle
-
+    def get_state(self, key: str, voltage: float):
+        """``(True, state)`` stored by ``put_state`` for this ``key`` and ``voltage`` if present and intact,
+        else ``(False, None)`` (missing, damaged, edited, or stored for another key or voltage: recompute)."""
         try:
             raw = self.state_path(key).read_bytes()
-            digest, blob = raw.split(b"\n", 1)
-            if hashlib.sha256(blob).hexdigest().encode() != digest:
-                return False, None
-            return True, pickle.loads(blob)
-        except Exception:  # noqa: BLE001 - missing, truncated or unreadable: recompute
+        except OSError:
             return False, None
+        return state_from_npz_bytes(raw, key, voltage)
+
+
+#: the format tag inside every stored state's digest
+STATE_FORMAT = "ehdflow-solver-state-1"
+
+
+def _encode(obj, arrays: list):
+    """``obj`` as JSON-able structure; its arrays appended to ``arrays`` and referred to by index."""
+    if obj is None or isinstance(obj, (bool, str)):
+        return obj
+    if type(obj).__module__ == "numpy":
+        import numpy as np
+
+        a = np.asarray(obj)
+        if a.dtype.hasobject:
+            raise TypeError("a state array of Python objects cannot be stored")
+        arrays.append(np.ascontiguousarray(a))
+        return {"array": len(arrays) - 1}
+    if isinstance(obj, int):
+        return {"int": int(obj)}
+    if isinstance(obj, float):
+        return {"float": float(obj).hex()}
+    if isinstance(obj, complex):
+        return {"complex": [obj.real.hex(), obj.imag.hex()]}
+    if type(obj) is tuple:
+        return {"tuple": [_encode(v, arrays) for v in obj]}
+    if type(obj) is list:
+        return {"list": [_encode(v, arrays) for v in obj]}
+    if type(obj) is dict:
+        return {"dict": [[_encode(k, arrays), _encode(v, arrays)] for k, v in obj.items()]}
+    raise TypeError(f"a solver state cannot hold a {type(obj).__name__}")
+
+
+def _decode(node, arrays: list):
+    if node is None or isinstance(node, (bool, str)):
+        return node
+    (tag, value), = node.items()
+    if tag == "array":
+        a = arrays[value]
+        return a[()] if a.ndim == 0 else a
+    if tag == "int":
+        return int(value)
+    if tag == "float":
+        return float.fromhex(value)
+    if tag == "complex":
+        return complex(float.fromhex(value[0]), float.fromhex(value[1]))
+    if tag == "tuple":
+        return tuple(_decode(v, arrays) for v in value)
+    if tag == "list":
+        return [_decode(v, arrays) for v in value]
+    if tag == "dict":
+        return {_decode(k, arrays): _decode(v, arrays) for k, v in value}
+    raise ValueError(f"unknown node {tag!r} in a stored state")
+
+
+def _state_digest(key: str, voltage: float, structure: str, arrays) -> str:
+    """sha256 of the format, the key, the voltage, the structure and every array (dtype, shape, bytes)."""
+    h = hashlib.sha256()
+    for part in (STATE_FORMAT, str(key), float(voltage).hex(), structure):
+        h.update(part.encode("utf-8") + b"\0")
+    for a in arrays:
+        h.update(f"{a.dtype.str}{a.shape}".encode("ascii") + b"\0")
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def state_npz_bytes(state, key: str, voltage: float) -> bytes:
+    """``state`` (dicts, lists, tuples, NumPy arrays and scalars, int, float, complex, bool, str, None) as the
+    bytes of an ``.npz``: its arrays ``a0, a1, …`` and ``meta`` (JSON: key, voltage [V], structure, digest).
+    The digest covers the key and the voltage with the content (``_state_digest``). TypeError for another
+    type."""
+    import io
+
+    import numpy as np
+
+    arrays: list = []
+    structure = json.dumps(_encode(state, arrays), sort_keys=True, separators=(",", ":"))
+    meta = {"format": STATE_FORMAT, "key": str(key), "voltage_V": float(voltage).hex(), "structure": structure,
+            "digest": _state_digest(key, voltage, structure, arrays)}
+    buf = io.BytesIO()
+    np.savez(buf, meta=np.frombuffer(json.dumps(meta).encode("utf-8"), dtype=np.uint8),
+             **{f"a{i}": a for i, a in enumerate(arrays)})
+    return buf.getvalue()
+
+
+def state_from_npz_bytes(raw: bytes, key: str, voltage: float):
+    """``(True, state)`` from ``state_npz_bytes`` output if it was stored for ``key`` and ``voltage`` and its
+    digest matches, else ``(False, None)``. Read without pickle (``allow_pickle=False``)."""
+    import io
+
+    import numpy as np
+
+    try:
+        with np.load(io.BytesIO(raw), allow_pickle=False) as z:
+            meta = json.loads(bytes(z["meta"]).decode("utf-8"))
+            if meta.get("format") != STATE_FORMAT or meta.get("key") != str(key) \
+                    or meta.get("voltage_V") != float(voltage).hex():
+                return False, None
+            names = [n for n in z.files if n != "meta"]
+            arrays = [z[f"a{i}"] for i in range(len(names))]
+        if _state_digest(key, voltage, meta["structure"], arrays) != meta.get("digest"):
+            return False, None
+        return True, _decode(json.loads(meta["structure"]), arrays)
+    except Exception:  # noqa: BLE001 - truncated, not an npz, edited: recompute
+        return False, None
