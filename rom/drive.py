@@ -31,6 +31,26 @@ def check_drive_limits(drive) -> None:
         warnings.warn(msg, DriveLimitWarning, stacklevel=3)
 
 
+#: drive periods one simulation may integrate: each period is two constant-voltage pieces integrated one after
+#: the other (about 1 ms per period for the paper robot on one core), so this bounds a run to minutes
+MAX_DRIVE_PERIODS = 100_000
+
+
+def check_drive_periods(frequency: float, duration: float, duty: float, key: str = "drive.frequency_Hz",
+                        circuit_limit: float | None = None) -> None:
+    """Refuse a square-wave drive of ``frequency`` [Hz] over ``duration`` [s] with more than
+    ``MAX_DRIVE_PERIODS`` periods (a constant drive, duty 0 or 1, has no period): a CaseError naming ``key``
+    with the highest frequency allowed for that duration, before anything is integrated.
+    ``circuit_limit`` [Hz], where known, is quoted: the frequency the drive circuit demonstrated."""
+    if not 0.0 < duty < 1.0 or frequency * duration <= MAX_DRIVE_PERIODS:
+        return
+    known = f"; the drive circuit demonstrated {circuit_limit:g} Hz" if circuit_limit else ""
+    raise CaseError(key, frequency, f"at most {MAX_DRIVE_PERIODS / duration:g} Hz for a {duration:g} s simulation "
+                    f"(at most {MAX_DRIVE_PERIODS:,} drive periods, each integrated piece by piece)",
+                    f"{frequency * duration:.3g} periods requested: shorten the duration or lower the frequency"
+                    + known)
+
+
 def segments(voltage: float, frequency: float, duty: float, t_end: float, t_start=0.0):
     """Constant-voltage pieces [(t0, t1, V)] of the square wave on [t_start, t_end].
 

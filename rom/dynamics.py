@@ -60,7 +60,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from ehdflow.config.units import KV, ML_PER_MIN
-from rom.drive import check_drive_limits, delayed_segments, segments, square_wave
+from rom.drive import check_drive_limits, check_drive_periods, delayed_segments, segments, square_wave
 from rom.slug import electrode_half_extents, slug_geometry, wetted_pairs
 
 STUCK = 0
@@ -433,6 +433,7 @@ def simulate(model: RingModel, voltage: float, frequency: float, duty: float,
     """
     if drive is not None:
         check_drive_limits(drive)
+    check_drive_periods(frequency, duration, duty, circuit_limit=getattr(drive, "max_frequency", None))
     if method == "auto":      # stiff (flow-limited pump): LSODA; else the explicit 'fast' integrator
         method = "LSODA" if model.at_voltage(voltage, voltage)[0].flow_relaxation_time() < STIFF_TIME else "fast"
     n = model.state_size

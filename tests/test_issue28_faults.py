@@ -315,3 +315,44 @@ def test_coupled_pair_state_survives_the_store(tmp_path):
     assert V == 3000.0 and x.tobytes() == (np.arange(6.0) * 1.5).tobytes()
     assert back._dv == {"free": 500.0} and back.tol == pair.tol and back.memory.keys() == pair.memory.keys()
     assert restored_state(stored_state({"x": np.ones(2)}))["x"].tolist() == [1.0, 1.0]
+
+
+# ---- a drive frequency or a transient step count without bound is refused before any work ----
+
+def test_ring_simulate_refuses_more_drive_periods_than_it_can_integrate(tmp_path, capsys):
+    from ehdflow.cli.main import main
+
+    out = tmp_path / "ring"
+    assert main(["ring", "simulate", "--frequency-Hz", "1e9", "--duration-s", "2", "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["ehdflow: error: --frequency-Hz = 1000000000.0 is invalid: allowed at most 50000 Hz for a 2 s "
+                   "simulation (at most 100,000 drive periods, each integrated piece by piece) (2e+09 periods "
+                   "requested: shorten the duration or lower the frequency; the drive circuit demonstrated 20 Hz)"]
+    assert not any(out.rglob("*.json"))
+
+
+def test_drive_periods_bound_applies_to_square_waves_only():
+    from rom.drive import MAX_DRIVE_PERIODS, check_drive_periods
+
+    check_drive_periods(1e9, 10.0, 1.0)           # a constant drive has no period
+    check_drive_periods(MAX_DRIVE_PERIODS / 10.0, 10.0, 0.5)
+    with pytest.raises(CaseError) as exc:
+        check_drive_periods(2 * MAX_DRIVE_PERIODS / 10.0, 10.0, 0.5)
+    assert exc.value.key == "drive.frequency_Hz" and "at most 10000 Hz for a 10 s simulation" in str(exc.value)
+
+
+def test_transient_steps_are_bounded_by_the_charge_time_scales():
+    from ehdflow.config.case import load_case
+    from ehdflow.electric.registry import get_model
+
+    case_file = ROOT / "cases" / "paper_pump_injection.toml"
+    with pytest.raises(CaseError) as exc:   # the case file's own range: at most 10000 steps
+        load_case(case_file, ["charge.transient_time_s=0.1", "charge.transient_steps=1000000"])
+    assert str(exc.value).startswith("charge.transient_steps = 1000000 is invalid: allowed int in [1, 10000]")
+    case = load_case(case_file, ["charge.transient_time_s=1e-4", "charge.transient_steps=5000"])
+    with pytest.raises(CaseError) as exc:   # 1.2 mm gap at 10 kV: transit 8.47e-3 s; 200 per transit in 1e-4 s
+        get_model("unipolar_injection").solve(None, case, 10e3)   # refused before the system is built
+    msg = str(exc.value)
+    assert msg.startswith("charge.transient_steps = 5000 is invalid: allowed at most 100 for "
+                          "charge.transient_time_s = 0.0001 s at 10 kV (200 steps per fastest charge time scale: "
+                          "transit G^2/(K V) = 0.00847 s, relaxation eps/sigma = 0.0257 s")

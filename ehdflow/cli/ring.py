@@ -122,6 +122,13 @@ def _duration(flag: str, value, params) -> float:
     return value
 
 
+def _periods(flag: str, frequency, duration, duty, params) -> None:
+    """The drive's periods within the simulated time bounded (``rom.drive.check_drive_periods``), before any work."""
+    from rom.drive import check_drive_periods
+
+    check_drive_periods(frequency, duration, duty, flag, params.drive.max_frequency)
+
+
 def _name(value: str) -> str:
     if not value or value in (".", "..") or any(c in value for c in "/\\\0"):
         raise CaseError("--name", value, "a file stem without path separators")
@@ -139,6 +146,7 @@ def _simulate(ns) -> int:
         else p.drive.frequency
     d = _arg("--duty", "drive", "duty", ns.duty) if ns.duty is not None else p.drive.duty
     dur = _duration("--duration-s", ns.duration_s, p) if ns.duration_s is not None else p.simulation.duration
+    _periods("--frequency-Hz" if ns.frequency_Hz is not None else "drive.frequency_Hz", f, dur, d, p)
     _check_table(ns, p, [v])
     return _report(studies.time_response(p, ns.out, v, f, d, dur, name=name), ns)
 
@@ -154,11 +162,11 @@ def _duty_sweep(ns) -> int:
         raise CaseError("--min-duty", lo, f"at most --max-duty ({hi:g})")
     duties = np.linspace(lo, hi, _count("--points", ns.points))
     v = _arg("--voltage-kV", "drive", "voltage_kV", ns.voltage_kV) * KV
+    f = _arg("--frequency-Hz", "drive", "frequency_Hz", ns.frequency_Hz)
+    dur = _duration("--duration-s", ns.duration_s, p)
+    _periods("--frequency-Hz", f, dur, 0.5, p)
     _check_table(ns, p, [v])
-    return _report(studies.duty_sweep(p, ns.out, v,
-                                      _arg("--frequency-Hz", "drive", "frequency_Hz", ns.frequency_Hz), duties,
-                                      _duration("--duration-s", ns.duration_s, p),
-                                      progress=progress_for(ns, "ring duty-sweep")), ns)
+    return _report(studies.duty_sweep(p, ns.out, v, f, duties, dur, progress=progress_for(ns, "ring duty-sweep")), ns)
 
 
 def _regime_map(ns) -> int:
@@ -172,11 +180,11 @@ def _regime_map(ns) -> int:
     nv, nd = _count("--voltages-kV N", ns.voltages_kV[2]), _count("--duties N", ns.duties[2])
     if nv * nd > MAX_POINTS:
         raise CaseError("--voltages-kV N × --duties N", nv * nd, f"at most {MAX_POINTS} simulations")
+    f = _arg("--frequency-Hz", "drive", "frequency_Hz", ns.frequency_Hz)
+    dur = _duration("--duration-s", ns.duration_s, p)
+    _periods("--frequency-Hz", f, dur, 0.5, p)
     _check_table(ns, p, [v0 * KV, v1 * KV])
-    return _report(studies.regime_map(p, ns.out, np.linspace(v0, v1, nv) * KV,
-                                      np.linspace(d0, d1, nd),
-                                      _arg("--frequency-Hz", "drive", "frequency_Hz", ns.frequency_Hz),
-                                      _duration("--duration-s", ns.duration_s, p),
+    return _report(studies.regime_map(p, ns.out, np.linspace(v0, v1, nv) * KV, np.linspace(d0, d1, nd), f, dur,
                                       progress=progress_for(ns, "ring regime-map")), ns)
 
 

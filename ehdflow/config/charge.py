@@ -46,4 +46,6 @@ class ChargeSection:
                                      "positivity-preserving) plus central diffusion")
     transient_time_s: float = meta(0.0, "s", "0: steady solve; > 0: backward-Euler transient from "
                                    "charge-free liquid to this time", lo=0.0, hi=1e6)
-    transient_steps: int = meta(100, "", "transient: number of equal time steps", lo=1, hi=1000000)
+    transient_steps: int = meta(100, "", "transient: number of equal time steps (each a Newton solve; at most "
+                                "200 per fastest charge time scale, the transit G²/(KV) or the relaxation ε/σ, "
+                                "and at least 100 allowed)", lo=1, hi=10000)

@@ -65,6 +65,8 @@ class _SpaceChargeModel:
 
     def solve(self, problem, case, voltage: float, state=None, velocity=None) -> ElectricResult:
         """Steady solve (or, if ``[charge] transient_time_s`` > 0, a transient from charge-free liquid)."""
+        if case.charge.transient_time_s > 0:   # bounded before any work
+            check_transient_steps(case, voltage, case.charge.transient_time_s, case.charge.transient_steps)
         sysm = self.system(problem, case, voltage)
         un = None if velocity is None else sysm.faces.normal_velocity(velocity, problem.grid)
         if case.charge.transient_time_s > 0:
@@ -89,7 +91,9 @@ class _SpaceChargeModel:
 
     def transient(self, problem, case, voltage: float, t_end: float, n_steps: int, x0=None, velocity=None,
                   record_every: int = 1) -> dict:
-        """Backward Euler from ``x0`` (default: Laplace potential, no charge) to ``t_end`` [s]."""
+        """Backward Euler from ``x0`` (default: Laplace potential, no charge) to ``t_end`` [s] in ``n_steps``
+        steps (bounded by ``check_transient_steps`` before any work)."""
+        check_transient_steps(case, voltage, t_end, n_steps)
         sysm = self.system(problem, case, voltage)
         un = None if velocity is None else sysm.faces.normal_velocity(velocity, problem.grid)
         x = self.cold(sysm, voltage) if x0 is None else np.array(x0, dtype=float)
@@ -144,6 +148,31 @@ class _SpaceChargeModel:
 
     def notes(self, case):
         return []
+
+
+#: backward-Euler steps allowed per fastest charge time scale (finer steps resolve nothing more; they only cost)
+STEPS_PER_TIME_SCALE = 200
+#: steps always allowed (the default ``charge.transient_steps``), however short the transient
+MIN_STEP_LIMIT = 100
+
+
+def check_transient_steps(case, voltage: float, t_end: float, n_steps: int) -> None:
+    """Refuse a transient of ``n_steps`` backward-Euler steps to ``t_end`` [s] at ``voltage`` [V] whose step is
+    shorter than 1/``STEPS_PER_TIME_SCALE`` of the fastest charge time scale, the ion transit time G²/(K V) or
+    the charge relaxation time ε/σ (``MIN_STEP_LIMIT`` steps are always allowed): a CaseError naming
+    ``charge.transient_steps``, the largest count allowed and both time scales [s]."""
+    eps = case.liquid.permittivity_rel * epsilon_0
+    drift = case.liquid.mobility_m2_Vs * abs(voltage)   # no drift at 0 V: relaxation alone
+    transit = (case.geometry.gap_mm * MM) ** 2 / drift if drift > 0 else float("inf")
+    relax = eps / case.liquid.conductivity_S_m
+    fastest = min(transit, relax)
+    limit = max(MIN_STEP_LIMIT, int(np.ceil(STEPS_PER_TIME_SCALE * t_end / fastest)))
+    if n_steps > limit:
+        raise CaseError("charge.transient_steps", int(n_steps),
+                        f"at most {limit} for charge.transient_time_s = {t_end:g} s at {voltage / 1e3:g} kV "
+                        f"({STEPS_PER_TIME_SCALE} steps per fastest charge time scale: transit G^2/(K V) = "
+                        f"{transit:.3g} s, relaxation eps/sigma = {relax:.3g} s; at least {MIN_STEP_LIMIT})",
+                        "each step is a Newton solve of the pair cell: finer steps only cost time")
 
 
 #: the ``[solver]`` keys of the potential's linear solve, which the space-charge models do not use
