@@ -356,3 +356,45 @@ def test_transient_steps_are_bounded_by_the_charge_time_scales():
     assert msg.startswith("charge.transient_steps = 5000 is invalid: allowed at most 100 for "
                           "charge.transient_time_s = 0.0001 s at 10 kV (200 steps per fastest charge time scale: "
                           "transit G^2/(K V) = 0.00847 s, relaxation eps/sigma = 0.0257 s")
+
+
+# ---- the temporary files a killed write left are removed when the next run into the folder starts ----
+
+def test_output_run_removes_stale_temporary_files_of_killed_writes(tmp_path):
+    import json
+    import os
+    import subprocess
+    import sys
+    import time
+
+    from ehdflow.io.atomic import atomic_path, is_temp_name
+    from ehdflow.io.outputs import output_run
+
+    out = tmp_path / "out"
+    old = time.time() - 3600
+    stale = [out / ".fields.abcd1234.ehdflow-tmp.vtu", out / ".summary.json.k3j9x_2a.tmp",
+             out / "a_case" / ".fields.8fj2kq0z.vtu", out / ".cache" / ".rec.json.q1w2e3r4.ehdflow-tmp"]
+    kept = [out / ".young.abcdefgh.ehdflow-tmp.png", out / ".notes.txt", out / "fields.vtu",
+            out / "busy" / ".fields.zzzz9999.ehdflow-tmp.vtu"]
+    for path in stale + kept:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text("partial")
+        if path.name != ".young.abcdefgh.ehdflow-tmp.png":
+            os.utime(path, (old, old))
+    code = ("import sys, time\nfrom ehdflow.io.outputs import output_lock\n"
+            "with output_lock(sys.argv[1], 'other run'):\n    print('held', flush=True)\n    time.sleep(60)\n")
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    proc = subprocess.Popen([sys.executable, "-c", code, str(out / "busy")], stdout=subprocess.PIPE, text=True,
+                            env=env)
+    try:
+        assert proc.stdout.readline().strip() == "held"   # another run writes into out/busy: its files are its own
+        with output_run(out, "test"):
+            pass
+    finally:
+        proc.kill()
+        proc.wait()
+    assert [p for p in stale if p.exists()] == [] and all(p.exists() for p in kept)
+    manifest = json.loads((out / ".ehdflow-manifest.json").read_text())
+    assert sorted(manifest["temporary_files_removed"]) == sorted(p.relative_to(out).as_posix() for p in stale)
+    with atomic_path(out / "fields.vtu") as tmp:   # the writer's own temporary names are recognised
+        assert is_temp_name(tmp.name) and tmp.suffix == ".vtu"

@@ -1,5 +1,8 @@
 """Atomic file output: write to a temporary file beside the target, then rename.
 
+A temporary file is hidden and marked (``TMP_MARK``); one left by a killed process is found by
+``stale_temp_files`` (an output run removes them when it starts, ``ehdflow.io.outputs.output_run``).
+
 JSON is strict (``allow_nan=False``): a non-finite number (NaN, ±inf) is
 never written as the invalid tokens ``NaN``/``Infinity``. With
 ``nonfinite="null"`` (the default) it becomes ``null`` and the top-level
@@ -16,6 +19,7 @@ import hashlib
 import json
 import math
 import os
+import re
 import tempfile
 from pathlib import Path
 
@@ -33,6 +37,42 @@ class NonFiniteError(EhdflowError, ValueError):
         to = f" to {target}" if target else ""
         super().__init__(f"{where} = {value_text(value)} is not a finite number and cannot be written{to} "
                          "(JSON has no NaN or infinity)")
+
+
+#: every temporary file of this module ends in this (before the target's suffix, which writers need):
+#: ``.summary.json.k3j9x_2a.ehdflow-tmp``, ``.fields.8fj2kq0z.ehdflow-tmp.vtu``
+TMP_MARK = ".ehdflow-tmp"
+_TEMP = re.compile(r"^\..+\.[a-z0-9_]{8}" + re.escape(TMP_MARK) + r"(\.[A-Za-z0-9]+)?$")
+#: the temporary names of earlier versions (``.summary.json.k3j9x_2a.tmp``, ``.fields.8fj2kq0z.vtu``), recognised
+#: for the suffixes ehdflow writes
+_LEGACY_TEMP = re.compile(r"^\..+\.[a-z0-9_]{8}\.(tmp|vtu|png|svg|pdf|json|csv|md|html|txt|pickle|npz)$")
+
+
+def is_temp_name(name: str) -> bool:
+    """True for the name of a temporary file of this module (or of an earlier version of it)."""
+    return bool(_TEMP.match(name) or _LEGACY_TEMP.match(name))
+
+
+def stale_temp_files(directory, min_age_s: float = 60.0, skip=lambda folder: False) -> list[Path]:
+    """The temporary files of this module under ``directory`` left by a killed write: named by
+    ``is_temp_name`` and unchanged for ``min_age_s`` [s] (an atomic write in progress is younger). Folders for
+    which ``skip(folder)`` is true (another run's locked output folder) are not entered."""
+    import time
+
+    now = time.time()
+    found = []
+    for root, dirs, files in os.walk(directory):
+        dirs[:] = [d for d in dirs if not skip(Path(root) / d)]
+        for name in files:
+            if not is_temp_name(name):
+                continue
+            path = Path(root) / name
+            try:
+                if now - path.lstat().st_mtime >= min_age_s and path.is_file() and not path.is_symlink():
+                    found.append(path)
+            except OSError:
+                pass
+    return sorted(found)
 
 
 def _walk(obj, path: str, found: list):
@@ -137,7 +177,7 @@ def write_text_atomic(path, text: str) -> Path:
     """Write ``text`` to ``path`` atomically (readers never see a partial file)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=TMP_MARK, dir=path.parent)
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
             fh.write(text)
@@ -183,7 +223,7 @@ def atomic_path(path):
     def _cm():
         p = Path(path)
         p.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{p.stem}.", suffix=p.suffix, dir=p.parent)
+        fd, tmp = tempfile.mkstemp(prefix=f".{p.stem}.", suffix=TMP_MARK + p.suffix, dir=p.parent)
         os.close(fd)
         try:
             yield Path(tmp)

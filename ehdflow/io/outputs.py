@@ -17,7 +17,9 @@ manifest that this run did not write are *stale*: in a folder this run wrote
 into, they are removed if unchanged since they were written (a rerun with
 fields off leaves no old ``fields.vtu`` beside the new summary); elsewhere,
 or if edited by hand, they are kept and listed under ``earlier_files``.
-Hidden paths (``.cache/``, the lock, the manifest) are never listed.
+Hidden paths (``.cache/``, the lock, the manifest) are never listed. When the run starts, the temporary
+files of atomic writes that a killed process left anywhere under ``dir`` are removed (older than a minute,
+not in another run's locked sub-folder) and listed under ``temporary_files_removed``.
 """
 
 from __future__ import annotations
@@ -31,7 +33,7 @@ import time
 from pathlib import Path
 
 from ehdflow.errors import CaseError, EhdflowError
-from ehdflow.io.atomic import file_digest, read_json_strict, recording, write_json_atomic
+from ehdflow.io.atomic import file_digest, read_json_strict, recording, stale_temp_files, write_json_atomic
 
 LOCK_NAME = ".ehdflow.lock"
 MANIFEST_NAME = ".ehdflow-manifest.json"
@@ -142,6 +144,30 @@ def output_lock(directory, command: str | None = None):
                 pass
 
 
+def locked_by_another(folder) -> bool:
+    """True if ``folder`` holds an output lock (``LOCK_NAME``) that another process holds now."""
+    import fcntl
+
+    lock = Path(folder) / LOCK_NAME
+    if not lock.is_file():
+        return False
+    try:
+        if str(Path(folder).resolve()) in _HELD:
+            return False
+        fd = os.open(lock, os.O_RDONLY)
+    except OSError:
+        return False
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return True
+    except OSError:
+        return False
+    finally:
+        os.close(fd)   # (closing releases a lock taken here)
+    return False
+
+
 def _listed(root: Path, path) -> str | None:
     """``path`` relative to ``root`` (POSIX), or None if outside it or hidden."""
     try:
@@ -169,6 +195,19 @@ class OutputRun:
         self.dir, self.tool = Path(directory), tool
         self.extra: set = set()
         self.removed: list = []
+        self.temps_removed: list = []
+
+    def remove_stale_temps(self) -> list:
+        """Remove the temporary files that killed writes left under the directory (``ehdflow.io.atomic.
+        stale_temp_files``), except inside a sub-folder another process holds the lock of; returns their
+        paths relative to the directory."""
+        for path in stale_temp_files(self.dir, skip=locked_by_another):
+            try:
+                path.unlink()
+            except OSError:
+                continue
+            self.temps_removed.append(path.relative_to(self.dir).as_posix())
+        return self.temps_removed
 
     def also_written(self, paths) -> None:
         """Files written for this run by other processes (absolute, or relative to the directory)."""
@@ -203,7 +242,8 @@ class OutputRun:
                 earlier[rel] = info if unchanged else {**(info if isinstance(info, dict) else {}),
                                                        "note": "changed since it was written"}
         manifest = {"tool": self.tool, "pid": os.getpid(), "finished_at": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-                    "files": files, "stale_removed": self.removed, "earlier_files": earlier}
+                    "files": files, "stale_removed": self.removed, "earlier_files": earlier,
+                    "temporary_files_removed": self.temps_removed}
         write_json_atomic(self.dir / MANIFEST_NAME, manifest)
         return manifest
 
@@ -220,5 +260,6 @@ def output_run(directory, tool: str = "ehdflow"):
         return
     with output_lock(directory, tool), recording() as written:
         run = OutputRun(directory, tool)
+        run.remove_stale_temps()   # under the lock, before anything is written: no write of ours is in progress
         yield run
         run.finish(written)
