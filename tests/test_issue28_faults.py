@@ -398,3 +398,37 @@ def test_output_run_removes_stale_temporary_files_of_killed_writes(tmp_path):
     assert sorted(manifest["temporary_files_removed"]) == sorted(p.relative_to(out).as_posix() for p in stale)
     with atomic_path(out / "fields.vtu") as tmp:   # the writer's own temporary names are recognised
         assert is_temp_name(tmp.name) and tmp.suffix == ".vtu"
+
+
+def test_sweep_of_identical_cases_under_two_names_gives_both_their_folder(tmp_path, monkeypatch):
+    import json
+
+    from ehdflow.cli.main import main
+    from ehdflow.io.atomic import write_json_atomic
+    from ehdflow.jobs import sweep_cases as job
+
+    text = (ROOT / "cases" / "paper_pump_ohmic.toml").read_text().replace('file = "../geometries/',
+                                                                          f'file = "{ROOT}/geometries/')
+    a, b = tmp_path / "first.toml", tmp_path / "second.toml"
+    a.write_text(text)
+    b.write_text(text)
+    calls = []
+
+    def worker(payload, cache_dir):
+        calls.append(payload["out_dir"])
+        write_json_atomic(Path(payload["out_dir"]) / "summary.json", {"voltage_kV": 10.0})
+        return {"voltage_kV": 10.0}
+
+    monkeypatch.setattr(job, "run_case_worker", worker)
+    out = tmp_path / "sw"
+    for run in range(2):
+        assert main(["sweep", str(a), str(b), "--out", str(out), "--workers", "0", "--quiet"]) == 0
+        report = json.loads((out / "sweep.json").read_text())
+        cases = {Path(c["case"]).stem: c for c in report["cases"]}
+        assert sorted(cases) == ["first", "second"] and report["ok"] == 2
+        assert cases["second"]["same_inputs_as"] == "first" and "same_inputs_as" not in cases["first"]
+        for c in cases.values():
+            assert json.loads((Path(c["output_dir"]) / "summary.json").read_text()) == {"voltage_kV": 10.0}
+        assert Path(cases["first"]["output_dir"]).name.startswith("first-")
+        assert Path(cases["second"]["output_dir"]).name.startswith("second-")
+    assert len(calls) == 1

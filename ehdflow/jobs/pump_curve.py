@@ -14,6 +14,7 @@ from pathlib import Path
 from ehdflow.io.atomic import write_json_atomic
 from ehdflow.io.metadata import with_metadata
 from ehdflow.sweep import Task, distinct_stems, failure_text, run_sweep, task_key
+from ehdflow.sweep.cache import copy_outputs
 
 
 def curve_worker(payload: dict, cache_dir: str) -> dict:
@@ -63,23 +64,6 @@ def pump_curve_tasks(paths, out, overrides=(), progress: bool = False, points=No
                                           "out": str((out / name) if many else out), "label": name,
                                           "progress": bool(progress), "input_hash": case.input_hash()}))
     return tasks
-
-
-def copy_outputs(rec: dict, root: Path, folders, target) -> list[Path]:
-    """Copy the files a sweep record vouches for (``rec["outputs"]``, relative to ``root``) from the one of
-    ``folders`` that holds them into ``target``, keeping their paths inside it (atomically, so this run's
-    manifest lists them); returns the files written. For tasks with the same inputs under different names:
-    the sweep computes one, and each gets its own copy of the outputs."""
-    from ehdflow.io.atomic import write_bytes_atomic
-    from ehdflow.sweep.cache import absolute_outputs
-
-    files = absolute_outputs(rec, root)
-    target = Path(target).resolve()
-    for folder in (Path(f).resolve() for f in folders):
-        if folder == target or not files or not all(f.resolve().is_relative_to(folder) for f in files):
-            continue
-        return [write_bytes_atomic(target / f.resolve().relative_to(folder), f.read_bytes()) for f in files]
-    return []
 
 
 def pump_curves(paths, out, overrides=(), workers=None, scheduler=None, progress=True, points=None):

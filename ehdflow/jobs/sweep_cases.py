@@ -4,7 +4,8 @@ Each case runs into ``DIR/<case-stem>-<hash8>/``
 (hash8: the first 8 hex digits of the case's input hash, so changed inputs
 never overwrite older results). The cache records live in ``DIR/.cache/``;
 ``DIR/sweep.json`` lists every case with its status, output directory, key and
-error.
+error. Two files with the same inputs under different names are computed once; each gets its folder
+(a copy of the files; ``same_inputs_as`` names the first).
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from pathlib import Path
 
 from ehdflow.io.atomic import write_json_atomic, write_text_atomic
 from ehdflow.sweep import Task, failure_text, record_path, run_sweep, task_key
+from ehdflow.sweep.cache import copy_outputs
 
 
 def run_case_worker(payload: dict, cache_dir: str) -> dict:
@@ -111,7 +113,9 @@ def point_label(point: dict) -> str:
 
 
 def case_tasks(paths, out_dir, overrides=(), allow_breakdown: bool = False, points=None) -> list[Task]:
-    """One task per distinct case (duplicates by input hash are dropped); checks every case first.
+    """One task per case and output folder (a case given twice is dropped; two files with the same inputs under
+    different names share a key, so the sweep computes them once, but keep their folders); checks every case
+    first.
 
     ``points`` (from ``vary_points``): every case is run at each point of the product as well.
     """
@@ -124,11 +128,11 @@ def case_tasks(paths, out_dir, overrides=(), allow_breakdown: bool = False, poin
             case = load_case(path, ov)
             h = case.input_hash()
             key = task_key(h, "run", bool(allow_breakdown))
-            if key in seen:
-                continue
-            seen.add(key)
             stem = Path(path).stem
             out = Path(out_dir) / f"{stem}-{h[:8]}"
+            if (key, str(out)) in seen:
+                continue
+            seen.add((key, str(out)))
             label = stem + (f" [{point_label(point)}]" if point else "")
             tasks.append(Task(key=key, label=label,
                               payload={"case": str(Path(path).resolve()), "overrides": ov,
@@ -210,23 +214,32 @@ def sweep_cases(paths, out_dir, overrides=(), workers=None, scheduler=None, prog
     cache = out_dir / ".cache"
     points = vary_points(vary)
     tasks = case_tasks(paths, out_dir, overrides, allow_breakdown, points)
-    for task in tasks:  # a cached result whose output directory was deleted is recomputed
-        if not (Path(task.payload["out_dir"]) / "summary.json").exists():
+    folders: dict = {}   # key -> the output folders of its tasks (several: the same inputs under other names)
+    for task in tasks:
+        folders.setdefault(task.key, []).append(task.payload["out_dir"])
+    for key, dirs in folders.items():  # a cached result whose output directory was deleted is recomputed
+        if not any((Path(d) / "summary.json").exists() for d in dirs):
             try:
-                record_path(cache, task.key).unlink()
+                record_path(cache, key).unlink()
             except OSError:
                 pass
     result = run_sweep(tasks, run_case_worker, cache, workers=workers, scheduler=scheduler, progress=progress,
                        stream=stream)
-    cases = []
+    cases, first = [], {}
     for task in tasks:
         rec = result.records.get(task.key, {})
         err = rec.get("error")
-        cases.append({"case": task.payload["case"], "label": task.label, "key": task.key,
-                      "point": task.payload["point"], "input_hash": task.payload["input_hash"],
-                      "status": rec.get("status", "not run"), "output_dir": task.payload["out_dir"],
-                      "cached": task.key in result.cached, "wall_time_s": rec.get("wall_time_s"),
-                      "error": None if err is None else failure_text(err)})
+        entry = {"case": task.payload["case"], "label": task.label, "key": task.key,
+                 "point": task.payload["point"], "input_hash": task.payload["input_hash"],
+                 "status": rec.get("status", "not run"), "output_dir": task.payload["out_dir"],
+                 "cached": task.key in result.cached, "wall_time_s": rec.get("wall_time_s"),
+                 "error": None if err is None else failure_text(err)}
+        if rec.get("status") == "ok":   # each folder of the same inputs gets the files
+            copy_outputs(rec, out_dir, folders[task.key], task.payload["out_dir"])
+        if task.key in first:
+            entry["same_inputs_as"] = first[task.key]
+        first.setdefault(task.key, task.label)
+        cases.append(entry)
     config = {"cases": [str(Path(p).resolve()) for p in paths], "overrides": list(overrides), "vary": list(vary),
               "allow_breakdown": bool(allow_breakdown), "scheduler": None if scheduler is None else str(scheduler),
               "points": [{"label": c["label"], "input_hash": c["input_hash"]} for c in cases]}

@@ -79,6 +79,22 @@ def absolute_outputs(record: dict, root) -> list[Path]:
     return [Path(p) if Path(p).is_absolute() else Path(root) / p for p in (record.get("outputs") or {})]
 
 
+def copy_outputs(rec: dict, root: Path, folders, target) -> list[Path]:
+    """Copy the files a sweep record vouches for (``rec["outputs"]``, relative to ``root``) from the one of
+    ``folders`` that holds them into ``target``, keeping their paths inside it (atomically, so this run's
+    manifest lists them); returns the files written. For tasks with the same inputs under different names
+    (``pump-curve``, ``sweep``): the sweep computes one, and each gets its own copy of the outputs."""
+    from ehdflow.io.atomic import write_bytes_atomic
+
+    files = absolute_outputs(rec, root)
+    target = Path(target).resolve()
+    for folder in (Path(f).resolve() for f in folders):
+        if folder == target or not files or not all(f.resolve().is_relative_to(folder) for f in files):
+            continue
+        return [write_bytes_atomic(target / f.resolve().relative_to(folder), f.read_bytes()) for f in files]
+    return []
+
+
 def verify_record(rec: dict | None, key: str, root) -> str | None:
     """Why ``rec`` cannot be used as the cached result of ``key`` (None: it can)."""
     if rec is None:
