@@ -78,3 +78,17 @@ class ConvergenceError(EhdflowError, RuntimeError):
         h = self.history
         pick = h if len(h) <= 10 else h[:5] + h[-5:]
         return ", ".join(f"{r:.2e}" for r in pick)
+
+
+def show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """``warnings.showwarning`` of the command line and of sweep workers: one line ``WARNING: <message>`` on
+    stderr, without the file, line number, category and source line of Python's default format (installed by
+    ``ehdflow.cli.main.main`` and ``ehdflow.sweep.execute``)."""
+    import sys
+
+    stream = sys.stderr if file is None else file
+    try:
+        stream.write(f"WARNING: {message}\n")
+        stream.flush()
+    except (OSError, ValueError):  # a closed or broken stderr: the warning is lost, the run goes on
+        pass

@@ -432,3 +432,21 @@ def test_sweep_of_identical_cases_under_two_names_gives_both_their_folder(tmp_pa
         assert Path(cases["first"]["output_dir"]).name.startswith("first-")
         assert Path(cases["second"]["output_dir"]).name.startswith("second-")
     assert len(calls) == 1
+
+
+def _warning_worker(payload, cache_dir):
+    import warnings
+
+    warnings.warn("a worker's warning (issue 28 test)", RuntimeWarning, stacklevel=2)
+    return {}
+
+
+def test_sweep_worker_shows_a_warning_as_one_line(tmp_path, capsys):
+    import warnings
+
+    from ehdflow.sweep.execute import execute
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")
+        assert execute(_warning_worker, {}, str(tmp_path), "k", mark=True)["status"] == "ok"
+    assert capsys.readouterr().err == "WARNING: a worker's warning (issue 28 test)\n"

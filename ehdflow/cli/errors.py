@@ -16,24 +16,13 @@ from __future__ import annotations
 import functools
 import sys
 
-from ehdflow.errors import ConvergenceError, EhdflowError
+from ehdflow.errors import ConvergenceError, EhdflowError, show_warning
 
 EXIT_OK, EXIT_FAILED, EXIT_INPUT, EXIT_CONVERGENCE, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 
 
 def _error(text: str) -> None:
     print(f"ehdflow: error: {text}", file=sys.stderr)
-
-
-def show_warning(message, category, filename, lineno, file=None, line=None) -> None:
-    """``warnings.showwarning`` of the command line: one line ``WARNING: <message>`` on stderr, without the
-    file, line number, category and source line of Python's default format (installed by ``main``)."""
-    stream = sys.stderr if file is None else file
-    try:
-        stream.write(f"WARNING: {message}\n")
-        stream.flush()
-    except (OSError, ValueError):  # a closed or broken stderr: the warning is lost, the run goes on
-        pass
 
 
 def plain_warnings() -> None:

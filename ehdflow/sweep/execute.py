@@ -16,8 +16,10 @@ import os
 import socket
 import time
 import traceback
+import warnings
 from pathlib import Path
 
+from ehdflow.errors import show_warning
 from ehdflow.io.atomic import file_digest, finite_json, recording
 
 RUNNING_DIR = ".running"
@@ -56,7 +58,8 @@ def execute(worker, payload: dict, cache_dir: str, key: str, mark: bool = True) 
     (outside ``cache_dir``) to its sha256: the files the cached record vouches for.
     """
     marker = marker_path(cache_dir, key) if mark else None
-    if marker is not None:
+    if marker is not None:   # a worker process: its warnings as the command line shows them, one line each
+        warnings.showwarning = show_warning
         marker.parent.mkdir(parents=True, exist_ok=True)
         marker.write_text(f"{os.getpid()}\n")
     t0 = time.perf_counter()
