@@ -16,13 +16,20 @@ from __future__ import annotations
 import functools
 import sys
 
-from ehdflow.errors import ConvergenceError, EhdflowError
+from ehdflow.errors import ConvergenceError, EhdflowError, show_warning
 
 EXIT_OK, EXIT_FAILED, EXIT_INPUT, EXIT_CONVERGENCE, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 
 
 def _error(text: str) -> None:
     print(f"ehdflow: error: {text}", file=sys.stderr)
+
+
+def plain_warnings() -> None:
+    """Show every Python warning of this process as ``show_warning`` does."""
+    import warnings
+
+    warnings.showwarning = show_warning
 
 
 def exit_code(func):

@@ -13,13 +13,15 @@ import argparse
 import json
 import math
 
-import numpy as np
-
 from ehdflow.cli.options import add_figure_option, add_quiet_option, add_values_option, parse_values, progress_for
-from ehdflow.config.ring import EXTRAPOLATIONS, check_key
+from ehdflow.config.files import shipped_root
+from ehdflow.config.ring import EXTRAPOLATIONS, PAPER_ROBOT_FILE, check_key
 from ehdflow.config.units import KV
 from ehdflow.errors import CaseError
-from rom.params import PAPER_ROBOT, load_params
+
+#: the shipped paper robot (``rom.params.PAPER_ROBOT``; not imported from rom, whose import loads SciPy: the
+#: parser stays light, so that a locked or refused --out is reported before any heavy import)
+PAPER_ROBOT = shipped_root() / PAPER_ROBOT_FILE
 
 #: default --out of each study sub-command: one folder each, so that running one after another keeps both
 #: (a run into a folder removes the files of the previous run there, ehdflow.io.outputs)
@@ -60,6 +62,8 @@ def _common(p, command: str):
 
 
 def _load(ns):
+    from rom.params import load_params
+
     return load_params(ns.params, pump_table=ns.pump_table,
                        pump_options={"extrapolate": ns.extrapolate, "response": ns.pump_response})
 
@@ -118,6 +122,13 @@ def _duration(flag: str, value, params) -> float:
     return value
 
 
+def _periods(flag: str, frequency, duration, duty, params) -> None:
+    """The drive's periods within the simulated time bounded (``rom.drive.check_drive_periods``), before any work."""
+    from rom.drive import check_drive_periods
+
+    check_drive_periods(frequency, duration, duty, flag, params.drive.max_frequency)
+
+
 def _name(value: str) -> str:
     if not value or value in (".", "..") or any(c in value for c in "/\\\0"):
         raise CaseError("--name", value, "a file stem without path separators")
@@ -135,11 +146,14 @@ def _simulate(ns) -> int:
         else p.drive.frequency
     d = _arg("--duty", "drive", "duty", ns.duty) if ns.duty is not None else p.drive.duty
     dur = _duration("--duration-s", ns.duration_s, p) if ns.duration_s is not None else p.simulation.duration
+    _periods("--frequency-Hz" if ns.frequency_Hz is not None else "drive.frequency_Hz", f, dur, d, p)
     _check_table(ns, p, [v])
     return _report(studies.time_response(p, ns.out, v, f, d, dur, name=name), ns)
 
 
 def _duty_sweep(ns) -> int:
+    import numpy as np
+
     from rom import studies
 
     p = _load(ns)
@@ -148,14 +162,16 @@ def _duty_sweep(ns) -> int:
         raise CaseError("--min-duty", lo, f"at most --max-duty ({hi:g})")
     duties = np.linspace(lo, hi, _count("--points", ns.points))
     v = _arg("--voltage-kV", "drive", "voltage_kV", ns.voltage_kV) * KV
+    f = _arg("--frequency-Hz", "drive", "frequency_Hz", ns.frequency_Hz)
+    dur = _duration("--duration-s", ns.duration_s, p)
+    _periods("--frequency-Hz", f, dur, 0.5, p)
     _check_table(ns, p, [v])
-    return _report(studies.duty_sweep(p, ns.out, v,
-                                      _arg("--frequency-Hz", "drive", "frequency_Hz", ns.frequency_Hz), duties,
-                                      _duration("--duration-s", ns.duration_s, p),
-                                      progress=progress_for(ns, "ring duty-sweep")), ns)
+    return _report(studies.duty_sweep(p, ns.out, v, f, duties, dur, progress=progress_for(ns, "ring duty-sweep")), ns)
 
 
 def _regime_map(ns) -> int:
+    import numpy as np
+
     from rom import studies
 
     p = _load(ns)
@@ -164,15 +180,17 @@ def _regime_map(ns) -> int:
     nv, nd = _count("--voltages-kV N", ns.voltages_kV[2]), _count("--duties N", ns.duties[2])
     if nv * nd > MAX_POINTS:
         raise CaseError("--voltages-kV N × --duties N", nv * nd, f"at most {MAX_POINTS} simulations")
+    f = _arg("--frequency-Hz", "drive", "frequency_Hz", ns.frequency_Hz)
+    dur = _duration("--duration-s", ns.duration_s, p)
+    _periods("--frequency-Hz", f, dur, 0.5, p)
     _check_table(ns, p, [v0 * KV, v1 * KV])
-    return _report(studies.regime_map(p, ns.out, np.linspace(v0, v1, nv) * KV,
-                                      np.linspace(d0, d1, nd),
-                                      _arg("--frequency-Hz", "drive", "frequency_Hz", ns.frequency_Hz),
-                                      _duration("--duration-s", ns.duration_s, p),
+    return _report(studies.regime_map(p, ns.out, np.linspace(v0, v1, nv) * KV, np.linspace(d0, d1, nd), f, dur,
                                       progress=progress_for(ns, "ring regime-map")), ns)
 
 
 def _fill_sweep(ns) -> int:
+    import numpy as np
+
     from rom import studies
 
     p = _load(ns)

@@ -22,7 +22,7 @@ from ehdflow.electric.ohmic import ohmic_groups
 from ehdflow.electric.onsager import onsager_factor
 from ehdflow.electric.registry import register
 from ehdflow.electric.result import ElectricResult, force_integrals
-from ehdflow.errors import ConvergenceError
+from ehdflow.errors import CaseError, ConvergenceError
 from ehdflow.numerics.diffusion import assemble_diffusion
 
 
@@ -40,7 +40,10 @@ class _SpaceChargeModel:
         self._cache = {}
 
     def system(self, problem, case, voltage):
-        """The potential–charge system of ``problem`` and ``case`` configured for ``voltage`` [V] (cached)."""
+        """The potential–charge system of ``problem`` and ``case`` configured for ``voltage`` [V] (cached).
+
+        A CaseError (``check_solver_keys``) for a case that sets a ``[solver]`` key these models do not use."""
+        check_solver_keys(case, self.name)
         key = (id(problem), case.input_hash())
         sysm = self._cache.get(key)
         if sysm is None:
@@ -62,6 +65,8 @@ class _SpaceChargeModel:
 
     def solve(self, problem, case, voltage: float, state=None, velocity=None) -> ElectricResult:
         """Steady solve (or, if ``[charge] transient_time_s`` > 0, a transient from charge-free liquid)."""
+        if case.charge.transient_time_s > 0:   # bounded before any work
+            check_transient_steps(case, voltage, case.charge.transient_time_s, case.charge.transient_steps)
         sysm = self.system(problem, case, voltage)
         un = None if velocity is None else sysm.faces.normal_velocity(velocity, problem.grid)
         if case.charge.transient_time_s > 0:
@@ -86,7 +91,9 @@ class _SpaceChargeModel:
 
     def transient(self, problem, case, voltage: float, t_end: float, n_steps: int, x0=None, velocity=None,
                   record_every: int = 1) -> dict:
-        """Backward Euler from ``x0`` (default: Laplace potential, no charge) to ``t_end`` [s]."""
+        """Backward Euler from ``x0`` (default: Laplace potential, no charge) to ``t_end`` [s] in ``n_steps``
+        steps (bounded by ``check_transient_steps`` before any work)."""
+        check_transient_steps(case, voltage, t_end, n_steps)
         sysm = self.system(problem, case, voltage)
         un = None if velocity is None else sysm.faces.normal_velocity(velocity, problem.grid)
         x = self.cold(sysm, voltage) if x0 is None else np.array(x0, dtype=float)
@@ -132,7 +139,7 @@ class _SpaceChargeModel:
         return ElectricResult(phi=phi, Ex=Ex, Ey=Ey, charge=q, fx=fx, fy=fy, currents=currents, peak_field=peak,
                               peak_field_location=loc, midgap_wall_field=mid, peak_field_arc_max=arc_max,
                               scalars=scalars, groups=groups,
-                              diagnostics=diag, notes=self.notes(case) + _ignored_solver_keys(case),
+                              diagnostics=diag, notes=self.notes(case),
                               extra_fields=dens if len(dens) > 1 else {},
                               state={"model": self.name, "voltage": voltage, "x": x})
 
@@ -143,19 +150,53 @@ class _SpaceChargeModel:
         return []
 
 
-def _ignored_solver_keys(case) -> list[str]:
-    """A note naming the ``[solver]`` keys a space-charge model does not use, when the case sets them."""
+#: backward-Euler steps allowed per fastest charge time scale (finer steps resolve nothing more; they only cost)
+STEPS_PER_TIME_SCALE = 200
+#: steps always allowed (the default ``charge.transient_steps``), however short the transient
+MIN_STEP_LIMIT = 100
+
+
+def check_transient_steps(case, voltage: float, t_end: float, n_steps: int) -> None:
+    """Refuse a transient of ``n_steps`` backward-Euler steps to ``t_end`` [s] at ``voltage`` [V] whose step is
+    shorter than 1/``STEPS_PER_TIME_SCALE`` of the fastest charge time scale, the ion transit time G²/(K V) or
+    the charge relaxation time ε/σ (``MIN_STEP_LIMIT`` steps are always allowed): a CaseError naming
+    ``charge.transient_steps``, the largest count allowed and both time scales [s]."""
+    eps = case.liquid.permittivity_rel * epsilon_0
+    drift = case.liquid.mobility_m2_Vs * abs(voltage)   # no drift at 0 V: relaxation alone
+    transit = (case.geometry.gap_mm * MM) ** 2 / drift if drift > 0 else float("inf")
+    relax = eps / case.liquid.conductivity_S_m
+    fastest = min(transit, relax)
+    limit = max(MIN_STEP_LIMIT, int(np.ceil(STEPS_PER_TIME_SCALE * t_end / fastest)))
+    if n_steps > limit:
+        raise CaseError("charge.transient_steps", int(n_steps),
+                        f"at most {limit} for charge.transient_time_s = {t_end:g} s at {voltage / 1e3:g} kV "
+                        f"({STEPS_PER_TIME_SCALE} steps per fastest charge time scale: transit G^2/(K V) = "
+                        f"{transit:.3g} s, relaxation eps/sigma = {relax:.3g} s; at least {MIN_STEP_LIMIT})",
+                        "each step is a Newton solve of the pair cell: finer steps only cost time")
+
+
+#: the ``[solver]`` keys of the potential's linear solve, which the space-charge models do not use
+LINEAR_SOLVER_KEYS = ("linear_solver", "tol", "max_iterations")
+
+
+def check_solver_keys(case, model: str) -> None:
+    """Refuse a case that sets ``solver.linear_solver``, ``solver.tol`` or ``solver.max_iterations`` away from
+    its default for a space-charge ``model``: their coupled potential–charge system is solved by Newton with a
+    sparse direct LU, so these keys would be ignored; a CaseError names the first such key, its value and
+    every key set (``solver.nonlinear_tol``, ``solver.max_nonlinear`` and ``solver.backend`` do apply)."""
     from ehdflow.config.sections import SolverSection
 
     default = SolverSection()
-    unused = [k for k in ("linear_solver", "tol", "max_iterations")
-              if getattr(case.solver, k) != getattr(default, k)]
+    unused = [k for k in LINEAR_SOLVER_KEYS if getattr(case.solver, k) != getattr(default, k)]
     if not unused:
-        return []
-    verb = "is" if len(unused) == 1 else "are"
-    return ["solver." + ", solver.".join(unused) + f" {verb} not used by the space-charge models (their coupled "
-            "system is solved by Newton with a sparse direct LU; solver.nonlinear_tol, solver.max_nonlinear and "
-            "solver.backend apply)"]
+        return
+    first = unused[0]
+    raise CaseError(f"solver.{first}", getattr(case.solver, first),
+                    f"the default {getattr(default, first)!r} with electric.model = {model!r}",
+                    "solver." + ", solver.".join(unused) + f" {'is' if len(unused) == 1 else 'are'} not used by the "
+                    "space-charge models (their coupled system is solved by Newton with a sparse direct LU): "
+                    "remove " + ("it" if len(unused) == 1 else "them") + "; solver.nonlinear_tol, "
+                    "solver.max_nonlinear and solver.backend apply")
 
 
 def _eps_D(case):

@@ -17,7 +17,9 @@ manifest that this run did not write are *stale*: in a folder this run wrote
 into, they are removed if unchanged since they were written (a rerun with
 fields off leaves no old ``fields.vtu`` beside the new summary); elsewhere,
 or if edited by hand, they are kept and listed under ``earlier_files``.
-Hidden paths (``.cache/``, the lock, the manifest) are never listed.
+Hidden paths (``.cache/``, the lock, the manifest) are never listed. When the run starts, the temporary
+files of atomic writes that a killed process left anywhere under ``dir`` are removed (older than a minute,
+not in another run's locked sub-folder) and listed under ``temporary_files_removed``.
 """
 
 from __future__ import annotations
@@ -30,8 +32,8 @@ import sys
 import time
 from pathlib import Path
 
-from ehdflow.errors import EhdflowError
-from ehdflow.io.atomic import file_digest, read_json_strict, recording, write_json_atomic
+from ehdflow.errors import CaseError, EhdflowError
+from ehdflow.io.atomic import file_digest, read_json_strict, recording, stale_temp_files, write_json_atomic
 
 LOCK_NAME = ".ehdflow.lock"
 MANIFEST_NAME = ".ehdflow-manifest.json"
@@ -58,11 +60,36 @@ def _holder_text(path: Path) -> str:
             f"since {info.get('since', '?')}")
 
 
+def check_output_dir(directory, key: str = "--out") -> Path:
+    """``directory`` as a Path, refused (CaseError naming ``key``) when it is empty (which would mean the working
+    directory), the root of the file system or the home directory: an output folder gets a lock, a manifest
+    and stale files removed, which must never happen to ``/`` or ``~`` by a slip of the command line."""
+    text = str(directory)
+    allowed = "a folder path of its own (not empty, not the file-system root, not the home directory), e.g. out/run"
+    if not text.strip():
+        raise CaseError(key, text, allowed, "an empty path would write into the working directory")
+    d = Path(text)
+    try:
+        resolved = d.resolve()
+    except (OSError, RuntimeError):
+        return d
+    if resolved == Path(resolved.anchor):
+        raise CaseError(key, text, allowed, "that is the root of the file system")
+    try:
+        home = Path.home().resolve()
+    except (KeyError, RuntimeError, OSError):
+        home = None
+    if home is not None and resolved == home:
+        raise CaseError(key, text, allowed, "that is the home directory")
+    return d
+
+
 @contextlib.contextmanager
 def output_lock(directory, command: str | None = None):
     """Hold an exclusive lock on ``directory`` (created if missing) while the block runs.
 
-    Raises :class:`OutputLockedError` at once if another process holds it.
+    Raises :class:`OutputLockedError` at once if another process holds it, and a CaseError for an empty path,
+    the file-system root or the home directory (``check_output_dir``).
     ``directory=None`` locks nothing (for commands without ``--out``).
     """
     if directory is None:
@@ -70,7 +97,7 @@ def output_lock(directory, command: str | None = None):
         return
     import fcntl
 
-    d = Path(directory)
+    d = check_output_dir(directory)
     created = not d.exists()
     d.mkdir(parents=True, exist_ok=True)
     key = str(d.resolve())
@@ -117,6 +144,30 @@ def output_lock(directory, command: str | None = None):
                 pass
 
 
+def locked_by_another(folder) -> bool:
+    """True if ``folder`` holds an output lock (``LOCK_NAME``) that another process holds now."""
+    import fcntl
+
+    lock = Path(folder) / LOCK_NAME
+    if not lock.is_file():
+        return False
+    try:
+        if str(Path(folder).resolve()) in _HELD:
+            return False
+        fd = os.open(lock, os.O_RDONLY)
+    except OSError:
+        return False
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return True
+    except OSError:
+        return False
+    finally:
+        os.close(fd)   # (closing releases a lock taken here)
+    return False
+
+
 def _listed(root: Path, path) -> str | None:
     """``path`` relative to ``root`` (POSIX), or None if outside it or hidden."""
     try:
@@ -144,6 +195,19 @@ class OutputRun:
         self.dir, self.tool = Path(directory), tool
         self.extra: set = set()
         self.removed: list = []
+        self.temps_removed: list = []
+
+    def remove_stale_temps(self) -> list:
+        """Remove the temporary files that killed writes left under the directory (``ehdflow.io.atomic.
+        stale_temp_files``), except inside a sub-folder another process holds the lock of; returns their
+        paths relative to the directory."""
+        for path in stale_temp_files(self.dir, skip=locked_by_another):
+            try:
+                path.unlink()
+            except OSError:
+                continue
+            self.temps_removed.append(path.relative_to(self.dir).as_posix())
+        return self.temps_removed
 
     def also_written(self, paths) -> None:
         """Files written for this run by other processes (absolute, or relative to the directory)."""
@@ -178,7 +242,8 @@ class OutputRun:
                 earlier[rel] = info if unchanged else {**(info if isinstance(info, dict) else {}),
                                                        "note": "changed since it was written"}
         manifest = {"tool": self.tool, "pid": os.getpid(), "finished_at": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-                    "files": files, "stale_removed": self.removed, "earlier_files": earlier}
+                    "files": files, "stale_removed": self.removed, "earlier_files": earlier,
+                    "temporary_files_removed": self.temps_removed}
         write_json_atomic(self.dir / MANIFEST_NAME, manifest)
         return manifest
 
@@ -195,5 +260,6 @@ def output_run(directory, tool: str = "ehdflow"):
         return
     with output_lock(directory, tool), recording() as written:
         run = OutputRun(directory, tool)
+        run.remove_stale_temps()   # under the lock, before anything is written: no write of ours is in progress
         yield run
         run.finish(written)

@@ -14,6 +14,7 @@ from pathlib import Path
 from ehdflow.io.atomic import write_json_atomic
 from ehdflow.io.metadata import with_metadata
 from ehdflow.sweep import Task, distinct_stems, failure_text, run_sweep, task_key
+from ehdflow.sweep.cache import copy_outputs
 
 
 def curve_worker(payload: dict, cache_dir: str) -> dict:
@@ -69,9 +70,10 @@ def pump_curves(paths, out, overrides=(), workers=None, scheduler=None, progress
     """Compute the pump curve of every case in ``paths`` into ``out``; returns ``(tasks, SweepResult, record)``.
 
     ``record`` (also ``out/pump_curves.json``) maps each case label to its status, output folder and fits,
-    or to its error, beside the metadata of every ehdflow JSON. With more than one curve
-    ``out/pump_curves_combined.png`` compares them. ``progress``: the sweep's bar and each curve's per-voltage
-    lines on stderr. ``points``: see ``pump_curve_tasks``.
+    or to its error, beside the metadata of every ehdflow JSON. A case with the same inputs as an earlier one
+    is computed once and gets a copy of its files in its own folder (``same_inputs_as`` names the earlier
+    label). With more than one curve ``out/pump_curves_combined.png`` compares them. ``progress``: the sweep's
+    bar and each curve's per-voltage lines on stderr. ``points``: see ``pump_curve_tasks``.
     """
     from ehdflow.io.metadata import hash_inputs
     from ehdflow.pump.report import plot_combined
@@ -79,11 +81,22 @@ def pump_curves(paths, out, overrides=(), workers=None, scheduler=None, progress
     out = Path(out)
     tasks = pump_curve_tasks(list(paths), out, overrides, progress, points)
     res = run_sweep(tasks, curve_worker, out / ".cache", workers=workers, scheduler=scheduler, progress=progress)
+    first: dict = {}   # key -> the label of the first task with it (the one the sweep computed)
+    per_task: dict = {}
     for t in tasks:  # a cached result names the folder it was computed in: report where it is now (moved --out)
-        if t.key in res.results:
-            res.results[t.key] = {**res.results[t.key], "out": t.payload["out"]}
-    done = [(t.label, res.results[t.key]) for t in tasks if t.key in res.results]
-    record = {t.label: ({"status": "ok", **res.results[t.key]} if t.key in res.results else
+        if t.key not in res.results or t.label in per_task:   # (the same file given twice: one label, one folder)
+            continue
+        per_task[t.label] = {**res.results[t.key], "out": t.payload["out"]}
+        # the same inputs under several names are computed once: each of their folders gets the files
+        copy_outputs(res.records.get(t.key) or {}, out, [u.payload["out"] for u in tasks if u.key == t.key],
+                     t.payload["out"])
+        if t.key not in first:
+            first[t.key] = t.label
+            res.results[t.key] = per_task[t.label]
+        else:
+            per_task[t.label]["same_inputs_as"] = first[t.key]
+    done = [(t.label, per_task[t.label]) for t in tasks if t.label in per_task]
+    record = {t.label: ({"status": "ok", **per_task[t.label]} if t.label in per_task else
                         {"status": "failed", "error": failure_text(res.failures.get(t.key))}) for t in tasks}
     config = {"curves": [{"label": t.label, "case": t.payload["case"], "overrides": t.payload["overrides"],
                           "input_hash": t.payload["input_hash"]} for t in tasks],
