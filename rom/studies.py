@@ -242,9 +242,35 @@ def fill_configurations(params) -> dict:
             "arc_R2_25mm": replace(params, electrodes=arc, ring=big)}
 
 
+#: the lift-vs-voltage panel of the fill sweep spans 0 to this voltage [V] (Fig. 7 of the paper) ...
+LIFT_PANEL_MAX_V = 5e3
+#: ... in this many voltages
+LIFT_PANEL_POINTS = 26
+
+
+def lift_panel_range(params, voltage: float) -> dict:
+    """The voltages [V] of the fill sweep's lift-vs-voltage panel and why: 0 to Fig. 7's 5 kV, cut at the last
+    row of a pump curve that may not be extrapolated (``pump.extrapolate = 'none'``), and never below the
+    sweep's own ``voltage`` [V] (which has been checked against the curve already).
+
+    Returns ``{"voltages_V": array, "voltage_range_kV": [0, top], "range_from": text}``.
+    """
+    curve = params.pump.curve
+    top, why = LIFT_PANEL_MAX_V, f"0-{LIFT_PANEL_MAX_V / KV:g} kV (Fig. 7)"
+    if getattr(curve, "extrapolation", "constant") == "none" and hasattr(curve, "voltage_range"):
+        last = curve.voltage_range[1]
+        if last < top:
+            top, why = last, f"the pump curve's range 0-{last / KV:g} kV (no extrapolation; Fig. 7 spans 0-5 kV)"
+    if abs(voltage) > top:
+        top, why = abs(voltage), f"0 to the sweep's voltage {abs(voltage) / KV:g} kV"
+    return {"voltages_V": np.linspace(0.0, top, LIFT_PANEL_POINTS), "voltage_range_kV": [0.0, top / KV],
+            "range_from": why}
+
+
 def fill_sweep(params, out_dir, volumes_mL=None, voltage=5e3, curve_volumes_mL=(0.9, 1.2, 1.5), progress=None):
-    """Static lift of the slug's centre of mass vs fill volume (Fig. 7); ``progress(done, total, text)`` after
-    each configuration."""
+    """Static lift of the slug's centre of mass vs fill volume (Fig. 7) at ``voltage`` [V], and the lift vs voltage
+    of ``curve_volumes_mL`` over ``lift_panel_range`` (reported in the summary as ``lift_vs_voltage``);
+    ``progress(done, total, text)`` after each configuration."""
     volumes = np.linspace(0.3, 1.6, 27) if volumes_mL is None else np.asarray(volumes_mL)
     configs = fill_configurations(params)
     cols = {"volume_mL": volumes}
@@ -264,7 +290,8 @@ def fill_sweep(params, out_dir, volumes_mL=None, voltage=5e3, curve_volumes_mL=(
             progress(len(summary), len(configs), f"configurations, {name}")
     out = Path(out_dir)
     write_csv(out / "fill_sweep.csv", cols)
-    vs = np.linspace(0.0, 5e3, 26)
+    panel = lift_panel_range(params, voltage)
+    vs = panel["voltages_V"]
     curve_cols = {"voltage_kV": vs / KV}
     fig, axes = new_figure(1, 2, figsize=(11, 4))
     for name in configs:
@@ -277,9 +304,11 @@ def fill_sweep(params, out_dir, volumes_mL=None, voltage=5e3, curve_volumes_mL=(
             curve_cols[f"lift_{name}_{vol:g}mL_mm"] = lift
             if name == "arc_R2_25mm":
                 axes[1].plot(vs / KV, lift, label=f"{vol:g} mL ({series_label(name)})")
-    axes[1].set(xlabel="voltage [kV]", ylabel="CoM lift [mm]")
+    axes[1].set(xlabel="voltage [kV]", ylabel="CoM lift [mm]", title=f"range: {panel['range_from']}")
     outside_legend(axes[1])
     write_csv(out / "fill_lift_vs_voltage.csv", curve_cols)
     save_figure(fig, out / "fill_sweep.png", bbox_inches="tight")
+    summary["lift_vs_voltage"] = {"voltage_range_kV": panel["voltage_range_kV"], "range_from": panel["range_from"],
+                                  "volumes_mL": [float(v) for v in curve_volumes_mL]}
     write_meta(out / "fill_sweep.json", params, "fill-sweep", {"voltage_V": voltage}, summary)
     return summary
