@@ -271,6 +271,41 @@ def _runs_needed(claims) -> list:
     return out
 
 
+def claim_voltages(claims) -> dict:
+    """{claims key: (voltage [kV], what needs it)} of every drive voltage the checked claims and the screens use."""
+    c = claims
+    uses = ["screens"] + [n for n in ("peak", "sway", "steady", "response") if getattr(c, f"check_{n}")]
+    out = {"claims.voltage_kV": (c.voltage_kV, ", ".join(uses))}
+    if c.check_continuous:
+        out["claims.continuous_voltage_kV"] = (c.continuous_voltage_kV, "continuous")
+    if c.check_fill:
+        out["claims.fill_voltage_kV"] = (c.fill_voltage_kV, "fill")
+    return out
+
+
+def check_claim_voltages(params, claims) -> None:
+    """CaseError naming the claims' voltages a pump curve cannot give (above its last row without
+    ``pump.extrapolate``), the curve's range and what needs each voltage; nothing for a curve without a range
+    (eq. 8) or one that may be extrapolated."""
+    curve = params.pump.curve
+    check = getattr(curve, "check_voltage", None)
+    if check is None:
+        return
+    bad = []
+    for key, (v, what) in claim_voltages(claims).items():
+        try:
+            check(v * KV)
+        except CaseError:
+            bad.append(f"{key} = {v:g} kV ({what})")
+    if bad:
+        lo, hi = curve.voltage_range
+        raise CaseError("identify claim voltages", "; ".join(bad),
+                        f"voltages within the pump curve's range 0-{hi / KV:g} kV (rows {lo / KV:g}-{hi / KV:g} kV, "
+                        f"{curve.source})",
+                        hint="extend the pump curve, set pump.extrapolate = 'constant' or 'linear' in the robot, "
+                             "lower those claims' voltages or leave the claims out (claims.check_*)")
+
+
 def _verdict(ok: bool, value, violation: float) -> dict:
     return {"ok": bool(ok), "value": value, "violation": 0.0 if ok else float(max(violation, 1e-12))}
 
@@ -307,6 +342,7 @@ def evaluate(raw: dict, base_dir: str, claims: ClaimsSection, duration: float, r
 
     try:
         params = params_from_dict(raw, base_dir=base_dir)
+        check_claim_voltages(params, claims)
         scr = screens(params, claims)
     except CaseError as exc:
         return {"valid": False, "error": str(exc), "claims": {c: _verdict(False, None, 1.0) for c in CLAIMS}}
@@ -457,6 +493,7 @@ def analyse(results: list, spec: IdentifySpec) -> dict:
         joint &= ok[c]
     frac = {c: (float(ok[c].mean()) if n else 0.0) for c in names}
     out = {"samples": len(results), "valid_samples": n, "invalid_samples": len(results) - n,
+           "invalid_reasons": invalid_reasons(results),
            "claims_checked": names, "feasible_fraction": frac,
            "feasible_count": {c: int(ok[c].sum()) for c in names},
            "joint_fraction": float(joint.mean()) if n else 0.0, "joint_count": int(joint.sum())}
@@ -481,6 +518,31 @@ def analyse(results: list, spec: IdentifySpec) -> dict:
                           "median_flow_ratio": _median([s.get("flow_ratio") for s in scr]),
                           "median_over_the_top_ratio": _median([s.get("over_the_top_ratio") for s in scr])}
     return out
+
+
+#: the most frequent reasons for invalid samples reported in the summary
+MAX_REASONS = 5
+
+
+def invalid_reasons(results: list) -> list:
+    """[{"reason": error text, "samples": count}, ...] of the invalid samples, most frequent first (at most
+    MAX_REASONS)."""
+    from collections import Counter
+
+    counts = Counter(str(r.get("error") or "unknown") for r in results if not r.get("valid"))
+    return [{"reason": k, "samples": c} for k, c in counts.most_common(MAX_REASONS)]
+
+
+def require_valid(summary: dict) -> None:
+    """CaseError when no sample is valid (``analyse``'s summary): the search has nothing to say, and the reason
+    (the most frequent sample error, e.g. the claims' voltages beyond the pump curve) belongs on the screen, not
+    only in the per-sample records."""
+    if summary["samples"] and not summary["valid_samples"]:
+        top = summary["invalid_reasons"][0]
+        raise CaseError("ring identify", f"0 of {summary['samples']} samples valid",
+                        "at least one valid sample",
+                        hint=f"{top['samples']} of {summary['samples']}: {top['reason']}; every sample's error is "
+                             "in samples.csv (column error)")
 
 
 def _median(xs):
@@ -540,7 +602,7 @@ def sample_rows(results: list, spec: IdentifySpec) -> list:
     names = checked_claims(spec.claims)
     rows = []
     for i, r in enumerate(results):
-        row = {"sample": i, "valid": r.get("valid", False)}
+        row = {"sample": i, "valid": r.get("valid", False), "error": r.get("error") or ""}
         row.update(r.get("values", {}))
         for c in names:
             v = r["claims"][c]
@@ -600,8 +662,10 @@ MAX_CASE_FILES = 100
 
 
 def run_identify(spec: IdentifySpec, out_dir, samples: int | None = None, workers: int | None = None,
-                 scheduler=None, progress: bool = True, stream=None) -> dict:
-    """Screens and the sampled search through ehdflow.sweep; writes identify.json, samples.csv, accepted.csv."""
+                 scheduler=None, progress: bool = True, stream=None, need_valid: bool = True) -> dict:
+    """Screens and the sampled search through ehdflow.sweep; writes identify.json, samples.csv, accepted.csv.
+
+    ``need_valid``: after writing them, a CaseError when no sample is valid (``require_valid``)."""
     from ehdflow.io.atomic import write_json_atomic, write_text_atomic
     from ehdflow.sweep import failure_text, run_sweep
 
@@ -644,4 +708,6 @@ def run_identify(spec: IdentifySpec, out_dir, samples: int | None = None, worker
     config = {k: doc[k] for k in ("source", "robot_dir", "search", "claims", "unknowns")}
     config["samples"] = len(values)
     write_json_atomic(out / "identify.json", with_metadata(doc, config, tool="ehdflow ring identify"))
+    if need_valid:
+        require_valid(summary)
     return summary

@@ -62,3 +62,63 @@ def test_fill_sweep_lift_panel_keeps_fig7s_range_where_it_can(tmp_path):
     lin = load_params(PAPER_ROBOT, pump_table=short_curve(tmp_path), pump_options={"extrapolate": "linear"})
     r = lift_panel_range(lin, 3.0 * KV)
     assert r["voltage_range_kV"] == [0.0, 5.0] and r["voltages_V"][-1] == 5.0 * KV
+
+
+# ---------------------------------------------------------------- 2. identify on an out-of-range curve
+
+
+def table_robot(tmp_path, curve, **pump):
+    """The shipped robot driven by the pump-curve file ``curve`` (extra [pump] keys in ``pump``)."""
+    import re
+
+    s = PAPER_ROBOT.read_text()
+    extra = "".join(f'\n{k} = "{v}"' for k, v in pump.items())
+    s = s.replace('source = "polynomial"', f'source = "table"\ntable = "{curve.as_posix()}"{extra}')
+    s = re.sub(r"\npressure_coefficients_Pa.*\nflow_coefficients_mL_min.*\n", "\n", s)
+    s = s.replace("\ncurve_pairs = 10\n", "\n")
+    path = tmp_path / "robot.toml"
+    path.write_text(s)
+    return path
+
+
+def fill_only_spec(tmp_path, robot):
+    """An identify file checking only the static fill claim (no simulation: milliseconds a sample)."""
+    path = tmp_path / "spec.toml"
+    path.write_text(f'[identify]\nrobot = "{robot.as_posix()}"\nduration_s = 1.0\n[claims]\ncheck_peak = false\n'
+                    "check_sway = false\ncheck_steady = false\ncheck_response = false\ncheck_continuous = false\n"
+                    '[unknowns]\n"ring.rolling_resistance_coefficient" = {range = [1e-3, 3e-3]}\n')
+    return path
+
+
+def test_identify_on_a_curve_below_the_claims_fails_naming_the_ranges(tmp_path, capsys):
+    """Claims at 4.5 kV (screens) and 5 kV (fill) on a curve to 3 kV: exit 2 (it was 0 with 0 valid samples), the
+    message gives the reason, the curve's range and each claim voltage; samples.csv holds each sample's error."""
+    robot = table_robot(tmp_path, short_curve(tmp_path))
+    out = tmp_path / "id"
+    code = main(["ring", "identify", "--spec", str(fill_only_spec(tmp_path, robot)), "--samples", "3",
+                 "--workers", "0", "--out", str(out), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert "0 of 3 samples valid" in err and "3 of 3" in err
+    assert "0-3 kV" in err and "claims.voltage_kV = 4.5 kV" in err and "claims.fill_voltage_kV = 5 kV" in err
+    assert "continuous_voltage_kV" not in err          # a claim left out needs no voltage
+    with open(out / "samples.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 3 and all("0-3 kV" in r["error"] and r["valid"] == "False" for r in rows)
+    summary = json.loads((out / "identify.json").read_text())["summary"]
+    assert summary["valid_samples"] == 0 and summary["invalid_reasons"][0]["samples"] == 3
+
+
+def test_identify_checks_the_claim_voltages_against_the_curve(tmp_path):
+    """A curve to 4.6 kV passes the screens at 4.5 kV but not the fill claim's 5 kV, which used to count as an
+    unmet claim (every lift -inf) in a valid sample; with linear extrapolation the samples are valid."""
+    from rom.identify import evaluate, load_spec
+
+    curve = short_curve(tmp_path, volts=(1.0, 2.0, 3.0, 4.6))
+    spec = load_spec(fill_only_spec(tmp_path, table_robot(tmp_path, curve)))
+    r = evaluate(spec.robot_raw, spec.robot_dir, spec.claims, 1.0, 1e-5)
+    assert r["valid"] is False and "claims.fill_voltage_kV = 5 kV (fill)" in r["error"] and "0-4.6 kV" in r["error"]
+    assert "claims.voltage_kV" not in r["error"]
+    lin = load_spec(fill_only_spec(tmp_path, table_robot(tmp_path, curve, extrapolate="linear")))
+    ok = evaluate(lin.robot_raw, lin.robot_dir, lin.claims, 1.0, 1e-5)
+    assert ok["valid"] is True and ok["claims"]["fill"]["value"] in (0.9, 1.2, 1.5)

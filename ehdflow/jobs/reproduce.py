@@ -209,7 +209,8 @@ def _identify(out: Path, pump_file, samples: int, workers, log, progress: bool):
                        s.method)
     summary = None
     if samples:
-        summary = run_identify(spec, out / "identify", samples=samples, workers=workers, progress=progress)
+        summary = run_identify(spec, out / "identify", samples=samples, workers=workers, progress=progress,
+                               need_valid=False)   # identify.json says why (summary.invalid_reasons)
     return spec, nominal, summary
 
 
