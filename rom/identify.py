@@ -330,6 +330,27 @@ def fill_claim(params, claims) -> dict:
     return _verdict(ok, best, violation)
 
 
+def peak_claim(sweep: list, claims) -> dict:
+    """Fig. 9a on the duty sweep's run summaries ``sweep`` (one per ``_duties(claims)``): the fastest duty within
+    peak_duty ± peak_duty_tolerance, the last duty at least fall_after_peak_min slower, and the fastest duty
+    rolling (regime 'roll') at no less than peak_speed_fraction × steady_speed_rad_s (a creep of a few 0.01 rad/s
+    with a maximum at 70 % is no peak of rolling)."""
+    c = claims
+    duties = _duties(c)
+    speeds = [r["steady_angular_velocity_rad_s"] for r in sweep]
+    k = int(np.argmax(speeds))
+    fall = (speeds[k] - speeds[-1]) / speeds[k] if speeds[k] > 0 else 0.0
+    off = abs(duties[k] - c.peak_duty)
+    need = c.peak_speed_fraction * c.steady_speed_rad_s
+    rolls = sweep[k]["regime"] == "roll" and speeds[k] >= need
+    ok = speeds[k] > 0 and off <= c.peak_duty_tolerance + 1e-9 and fall >= c.fall_after_peak_min and rolls
+    viol = (max(0.0, off - c.peak_duty_tolerance) / max(c.peak_duty_tolerance, 1e-3)
+            + max(0.0, c.fall_after_peak_min - fall) / max(c.fall_after_peak_min, 1e-3)
+            + (0.0 if rolls else max(0.0, need - speeds[k]) / max(need, 1e-3) + (sweep[k]["regime"] != "roll")))
+    return _verdict(ok, {"best_duty": duties[k], "fall_after_peak_fraction": fall, "speed_rad_s": speeds[k],
+                         "regime": sweep[k]["regime"], "speed_min_rad_s": need}, viol)
+
+
 def evaluate(raw: dict, base_dir: str, claims: ClaimsSection, duration: float, rtol: float,
              output_rate: float = 100.0, method: str = "auto") -> dict:
     """Screens, runs and claim verdicts of one robot (raw case dict)."""
@@ -369,15 +390,7 @@ def evaluate(raw: dict, base_dir: str, claims: ClaimsSection, duration: float, r
         return runs.get(label, stuck)
 
     if c.check_peak:
-        duties = _duties(c)
-        speeds = [run(f"duty_{d:g}")["steady_angular_velocity_rad_s"] for d in duties]
-        k = int(np.argmax(speeds))
-        fall = (speeds[k] - speeds[-1]) / speeds[k] if speeds[k] > 0 else 0.0
-        off = abs(duties[k] - c.peak_duty)
-        ok = speeds[k] > 0 and off <= c.peak_duty_tolerance + 1e-9 and fall >= c.fall_after_peak_min
-        viol = (max(0.0, off - c.peak_duty_tolerance) / max(c.peak_duty_tolerance, 1e-3)
-                + max(0.0, c.fall_after_peak_min - fall) / max(c.fall_after_peak_min, 1e-3))
-        verdicts["peak"] = _verdict(ok, {"best_duty": duties[k], "fall_after_peak_fraction": fall}, viol)
+        verdicts["peak"] = peak_claim([run(f"duty_{d:g}") for d in _duties(c)], c)
     if c.check_sway:
         r = run(f"duty_{c.sway_duty:g}")
         sway = r["sway_peak_to_peak_deg"]

@@ -122,3 +122,54 @@ def test_identify_checks_the_claim_voltages_against_the_curve(tmp_path):
     lin = load_spec(fill_only_spec(tmp_path, table_robot(tmp_path, curve, extrapolate="linear")))
     ok = evaluate(lin.robot_raw, lin.robot_dir, lin.claims, 1.0, 1e-5)
     assert ok["valid"] is True and ok["claims"]["fill"]["value"] in (0.9, 1.2, 1.5)
+
+
+# ---------------------------------------------------------------- 3. identify's peak claim needs rolling
+
+
+def _fake_sweep(monkeypatch, speeds: dict, regime: str):
+    """``rom.dynamics.simulate`` and ``rom.metrics.classify`` replaced: the run at duty d is a motion of net speed
+    ``speeds[d]`` [rad/s] in ``regime`` (no integration)."""
+    import types
+
+    import rom.dynamics
+    import rom.metrics
+
+    def simulate(model, voltage, frequency, duty, duration, **kw):
+        return duty
+
+    def classify(duty, classifier):
+        s = {"regime": regime, "steady_angular_velocity_rad_s": speeds[round(duty, 6)], "sway_peak_to_peak_deg": 0.0,
+             "time_to_90pct_s": None, "settled": True}
+        return types.SimpleNamespace(summary=lambda: s)
+
+    monkeypatch.setattr(rom.dynamics, "simulate", simulate)
+    monkeypatch.setattr(rom.metrics, "classify", classify)
+
+
+PEAK_ONLY = {"check_sway": False, "check_steady": False, "check_response": False, "check_continuous": False,
+             "check_fill": False}
+
+
+@pytest.mark.parametrize("scale, regime, ok", [(1.0, "creep", False), (15.0, "roll", True), (5.0, "roll", False)])
+def test_the_peak_claim_needs_rolling_at_the_peak(monkeypatch, scale, regime, ok):
+    """Speeds peaking at 70 % and falling 50 % by 90 %: a creep at 0.06 rad/s (the motion the old claim accepted)
+    fails, as does a roll at 0.3 rad/s (below 0.5 × 0.8 rad/s); a roll at 0.9 rad/s meets it."""
+    from ehdflow.config.ring import ClaimsSection
+    from ehdflow.config.schema import build_section
+    from rom.identify import evaluate
+
+    speeds = {0.5: 0.02, 0.6: 0.04, 0.7: 0.06, 0.8: 0.05, 0.9: 0.03}
+    _fake_sweep(monkeypatch, {d: scale * w for d, w in speeds.items()}, regime)
+    claims = build_section(ClaimsSection, "claims", PEAK_ONLY)
+    from ehdflow.config.files import read_toml
+
+    r = evaluate(read_toml(PAPER_ROBOT, "robot"), str(PAPER_ROBOT.parent), claims, 1.0, 1e-5)
+    peak = r["claims"]["peak"]
+    assert peak["ok"] is ok
+    assert peak["value"]["best_duty"] == 0.7 and peak["value"]["fall_after_peak_fraction"] == pytest.approx(0.5)
+    assert peak["value"]["speed_min_rad_s"] == pytest.approx(0.4, rel=1e-12)
+    assert peak["value"]["speed_rad_s"] == pytest.approx(0.06 * scale, rel=1e-12)
+    if not ok:
+        need = 0.4
+        assert peak["violation"] == pytest.approx((need - 0.06 * scale) / need + (regime != "roll"), rel=1e-9)

@@ -218,6 +218,9 @@ class ClaimsSection:
     peak_duty_tolerance: float = meta(0.1, doc="accepted distance from peak_duty", lo=0.0, hi=1.0)
     fall_after_peak_min: float = meta(0.1, doc="the last duty's speed at least this fraction below the peak",
                                       lo=0.0, hi=1.0)
+    peak_speed_fraction: float = meta(0.5, doc="the fastest duty must roll (regime 'roll') at least this fraction "
+                                      "of steady_speed_rad_s (the paper's 0.8 rad/s at the 70 % peak, Fig. 9c): "
+                                      "0.5 asks 0.4 rad/s", lo=0.0, hi=1.0)
     check_sway: bool = meta(True, doc="Fig. 9b: visible sway (regime 'sway') at sway_duty")
     sway_duty: float = meta(0.5, doc="duty of the sway claim", lo=0.0, hi=1.0)
     sway_min_deg: float = meta(0.5, "deg", "smallest peak-to-peak ring rocking accepted as the visible sway",

@@ -219,7 +219,8 @@ def claim_statement(name: str, c) -> str:
     at = f"{c.voltage_kV:g} kV, {c.frequency_Hz:g} Hz"
     return {
         "peak": f"fastest at {100 * c.peak_duty:.0f} ± {100 * c.peak_duty_tolerance:.0f} % duty, at least "
-                f"{100 * c.fall_after_peak_min:.0f} % slower at {100 * c.duty_last:.0f} % ({at})",
+                f"{100 * c.fall_after_peak_min:.0f} % slower at {100 * c.duty_last:.0f} %, rolling at the peak at "
+                f"least {c.peak_speed_fraction * c.steady_speed_rad_s:g} rad/s ({at})",
         "sway": f"sways at {100 * c.sway_duty:.0f} % duty, at least {c.sway_min_deg:g} deg peak to peak ({at})",
         "steady": f"settles at {c.steady_speed_rad_s:g} ± {c.steady_speed_tolerance_rad_s:g} rad/s at "
                   f"{100 * c.steady_duty:.0f} % ({at})",
