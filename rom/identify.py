@@ -68,6 +68,8 @@ DERIVED = {"pump.pressure_scale", "ring.radius_scale"}
 DERIVED_RANGE = (1e-3, 1e3)
 #: two claims conflict when they are met together this much less often than if they were independent ...
 CONFLICT_RATIO = 0.25
+#: the fallback response time of the pump, used only where no pump response file is read (rom.pump)
+RESPONSE_TIME = "pump.response_time_ms"
 #: ... and independence would have them together at least this many times (else too few samples to tell)
 MIN_EXPECTED = 3.0
 
@@ -161,6 +163,12 @@ def spec_from_dict(raw: dict, base_dir=".", source: str = "") -> IdentifySpec:
         robot = Path(base_dir) / robot
     robot = robot.resolve()   # the cache key holds the folder: the same wherever the command runs from
     robot_raw = read_toml(robot, "identify.robot")
+    named = (robot_raw.get("pump") or {}).get("response") or ("pump.response" in table and "(sampled)")
+    if RESPONSE_TIME in table and named:
+        raise CaseError(f"unknowns.{RESPONSE_TIME}", table[RESPONSE_TIME],
+                        f"unset when the robot names a pump response file (pump.response = {named!r})",
+                        hint="the file's τ_on, τ_off replace the fallback response time in every sample: "
+                             "sample the one or the other")
     return IdentifySpec(robot_raw, str(robot.parent), search, claims, unknowns, source)
 
 
@@ -423,7 +431,10 @@ def evaluate(raw: dict, base_dir: str, claims: ClaimsSection, duration: float, r
                                           max(0.0, 1.0 - w / params.classifier.roll_speed))
     if c.check_fill:
         verdicts["fill"] = fill_claim(params, c)
-    return {"valid": True, "screens": scr, "claims": verdicts, "runs": runs}
+    from rom.pump_report import response_summary
+
+    return {"valid": True, "screens": scr, "claims": verdicts, "runs": runs,
+            "pump_response": response_summary(params)["pump_response"]}
 
 
 def pump_files(raw: dict, base_dir: str, memo: dict | None = None) -> dict:
@@ -518,6 +529,12 @@ def analyse(results: list, spec: IdentifySpec) -> dict:
         out["best_compromise"] = {"values": b["values"], "claims_met": int(met[best]),
                                   "total_violation": float(viol[best]),
                                   "claims": b["claims"], "screens": b.get("screens")}
+    if any(u.key == RESPONSE_TIME for u in spec.unknowns):
+        unused = sum(1 for r in valid if str(r.get("pump_response", "")).startswith("file "))
+        out["sampled_response_time_unused"] = {
+            "samples": unused,
+            "note": f"{RESPONSE_TIME} is sampled but {unused} of {n} valid samples read a pump response file "
+                    "(beside the pump curve), whose times replace it" if unused else None}
     out["conflicts"] = conflicts(valid, ok, names, spec.unknowns)
     out["never_met_together"] = [[a, b] for i, a in enumerate(names) for b in names[i + 1:]
                                  if ok[a].any() and ok[b].any() and not (ok[a] & ok[b]).any()]
@@ -696,6 +713,11 @@ def run_identify(spec: IdentifySpec, out_dir, samples: int | None = None, worker
             results.append({"valid": False, "error": err, "values": t.payload["values"],
                             "claims": {c: _verdict(False, None, 1.0) for c in CLAIMS}})
     summary = analyse(results, spec)
+    unused = summary.get("sampled_response_time_unused") or {}
+    if unused.get("samples"):
+        import warnings
+
+        warnings.warn(f"ring identify: {unused['note']}", UserWarning, stacklevel=2)
     summary["computed"] = len(sweep.computed)
     summary["cached"] = len(sweep.cached)
     summary["failed"] = len(sweep.failures)

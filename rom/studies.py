@@ -25,6 +25,7 @@ from rom.dynamics import PumpFlowWarning, RingModel, simulate
 from rom.metrics import REGIMES, thresholds_summary
 from rom.metrics import classify as classify_motion
 from rom.published import angular_velocity_eq17
+from rom.pump_report import response_summary
 from rom.statics import static_lift, threshold_voltage
 
 
@@ -60,6 +61,12 @@ def pump_flow_summary(params, res, voltage) -> dict:
     return {"pump_free_flow_mL_min": q0, "relative_flow_over_pump_free_flow": ratio,
             "pump_flow_exceeded": None if ratio is None else bool(ratio > 1.0 + 1e-6),
             "pump_flow_limited": bool(getattr(curve, "flow_limited", False))}
+
+
+def pump_summary(params) -> dict:
+    """What drives the ring, for every study's summary (``"pump"``): the pump's response and where it comes
+    from (``rom.pump_report``)."""
+    return response_summary(params)
 
 
 def _run(params, voltage, frequency, duty, duration, model=None):
@@ -140,7 +147,7 @@ def duty_sweep(params, out_dir, voltage=4.5e3, frequency=5.0, duties=None, durat
                "angular_velocity_at_70pct_rad_s": float(np.interp(0.7, duties, speeds)),
                "fall_after_peak_fraction": float((best - speeds[-1]) / best) if best > 0 else 0.0,
                "time_to_90pct_s": motions[k].time_to_90pct, "time_to_target_s": motions[k].time_to_target,
-               "classifier": thresholds_summary(params.classifier),
+               "classifier": thresholds_summary(params.classifier), "pump": pump_summary(params),
                "points": [{"duty": float(d), **m.summary()} for d, m in zip(duties, motions)]}
     warn_flow("duty-sweep", flows)
     write_meta(out / "duty_sweep.json", params, "duty-sweep",
@@ -177,7 +184,7 @@ def time_response(params, out_dir, voltage=4.5e3, frequency=5.0, duty=0.7, durat
     summary = {**mo.summary(),
                "slug_angle_peak_to_peak_deg": float(np.degrees(np.ptp(res.psi[len(t) // 2:]))),
                "mode_switches": res.switches, "classifier": thresholds_summary(params.classifier),
-               **pump_flow_summary(params, res, voltage)}
+               **pump_flow_summary(params, res, voltage), "pump": pump_summary(params)}
     write_meta(out / f"{name}.json", params, name,
                {"voltage_V": voltage, "frequency_Hz": frequency, "duty": duty,
                 "duration_s": duration}, summary)
@@ -227,6 +234,7 @@ def regime_map(params, out_dir, voltages=None, duties=None, frequency=5.0, durat
     save_figure(fig, out / "regime_map.png", bbox_inches="tight")
     summary = {k: int(np.sum(grid == c)) for k, c in code.items()}
     summary["classifier"] = thresholds_summary(params.classifier)
+    summary["pump"] = pump_summary(params)
     warn_flow("regime-map", flows)
     write_meta(out / "regime_map.json", params, "regime-map",
                {"frequency_Hz": frequency, "duration_s": duration}, summary)
@@ -310,5 +318,6 @@ def fill_sweep(params, out_dir, volumes_mL=None, voltage=5e3, curve_volumes_mL=(
     save_figure(fig, out / "fill_sweep.png", bbox_inches="tight")
     summary["lift_vs_voltage"] = {"voltage_range_kV": panel["voltage_range_kV"], "range_from": panel["range_from"],
                                   "volumes_mL": [float(v) for v in curve_volumes_mL]}
+    summary["pump"] = pump_summary(params)
     write_meta(out / "fill_sweep.json", params, "fill-sweep", {"voltage_V": voltage}, summary)
     return summary

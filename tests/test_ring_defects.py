@@ -173,3 +173,71 @@ def test_the_peak_claim_needs_rolling_at_the_peak(monkeypatch, scale, regime, ok
     if not ok:
         need = 0.4
         assert peak["violation"] == pytest.approx((need - 0.06 * scale) / need + (regime != "roll"), rel=1e-9)
+
+
+# ---------------------------------------------------------------- 4. a response file replaces the fallback
+
+
+def write_response(folder, tau_on=0.040, tau_off=0.002):
+    """A pump_response.json beside a pump curve: one row at 2 kV (τ·V held at other voltages)."""
+    path = folder / "pump_response.json"
+    path.write_text(json.dumps({"voltages": [{"voltage_kV": 2.0, "tau_on_s": tau_on, "delay_on_s": 0.0,
+                                              "tau_off_s": tau_off, "delay_off_s": 0.0}]}))
+    return path
+
+
+def test_a_response_file_beside_the_curve_says_it_replaces_the_fallback(tmp_path, capsys):
+    """The shipped robot sets pump.response_time_ms = 25.7 ms; driven by a curve with pump_response.json beside
+    it, the file's times are used (τ_on·V held: 80 ms·kV / 3 kV) and the summary and stderr say the 25.7 ms is
+    not."""
+    curve = short_curve(tmp_path)
+    resp = write_response(curve.parent)
+    out = tmp_path / "sim"
+    assert main(["ring", "simulate", "--pump-table", str(curve.parent), "--voltage-kV", "3", "--duration-s", "0.2",
+                 "--out", str(out), "--quiet"]) == 0
+    err = capsys.readouterr().err
+    assert "pump.response_time_ms = 25.7 ms is not used" in err and str(resp) in err
+    pump = json.loads((out / "time_response.json").read_text())["summary"]["pump"]
+    assert pump["pump_response"] == f"file {resp}"
+    assert "25.7 ms is not used" in pump["pump_response_note"]
+    tau_on, _, tau_off, _ = load_params(PAPER_ROBOT, pump_table=curve.parent).pump.curve.response_at(3.0 * KV)
+    assert (tau_on, tau_off) == (pytest.approx(0.040 * 2 / 3, rel=1e-12), pytest.approx(0.002 * 2 / 3, rel=1e-12))
+    # without the file: the fallback, and no note
+    resp.unlink()
+    assert main(["ring", "simulate", "--pump-table", str(curve.parent), "--voltage-kV", "3", "--duration-s", "0.2",
+                 "--out", str(out), "--quiet"]) == 0
+    assert "NOTE" not in capsys.readouterr().err
+    pump = json.loads((out / "time_response.json").read_text())["summary"]["pump"]
+    assert pump["pump_response"].startswith("fallback pump.response_time_ms = 25.7 ms")
+    assert pump["pump_response_note"] is None
+
+
+def test_identify_refuses_sampling_the_response_time_of_a_named_response_file(tmp_path):
+    from ehdflow.errors import CaseError
+    from rom.identify import load_spec
+
+    curve = short_curve(tmp_path, volts=(1.0, 2.0, 4.0, 6.0))
+    robot = table_robot(tmp_path, curve, response=write_response(curve.parent).as_posix())
+    spec = fill_only_spec(tmp_path, robot)
+    spec.write_text(spec.read_text() + '"pump.response_time_ms" = {range = [5.0, 300.0], log = true}\n')
+    with pytest.raises(CaseError) as exc:
+        load_spec(spec)
+    assert exc.value.key == "unknowns.pump.response_time_ms" and "pump_response.json" in str(exc.value)
+
+
+def test_identify_reports_a_sampled_response_time_that_a_file_replaces(tmp_path):
+    """The response file found beside the curve (not named by the robot): the samples run, and the summary counts
+    the samples whose sampled response time was not used (all 3), with a warning."""
+    from rom.identify import load_spec, run_identify
+
+    curve = short_curve(tmp_path, volts=(1.0, 2.0, 4.0, 6.0))
+    write_response(curve.parent)
+    spec = fill_only_spec(tmp_path, table_robot(tmp_path, curve))
+    spec.write_text(spec.read_text() + '"pump.response_time_ms" = {range = [5.0, 300.0], log = true}\n')
+    with pytest.warns(UserWarning, match="3 of 3 valid samples read a pump response file"):
+        summary = run_identify(load_spec(spec), tmp_path / "id", samples=3, workers=0, progress=False)
+    assert summary["valid_samples"] == 3
+    assert summary["sampled_response_time_unused"]["samples"] == 3
+    curve.parent.joinpath("pump_response.json").unlink()
+    summary = run_identify(load_spec(spec), tmp_path / "id2", samples=3, workers=0, progress=False)
+    assert summary["sampled_response_time_unused"] == {"samples": 0, "note": None}

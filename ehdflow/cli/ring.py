@@ -60,8 +60,18 @@ def _common(p, command: str):
 
 
 def _load(ns):
-    return load_params(ns.params, pump_table=ns.pump_table,
-                       pump_options={"extrapolate": ns.extrapolate, "response": ns.pump_response})
+    """The robot of ``--params`` with the pump options; a note on stderr when a response file replaces the robot's
+    fallback response time (``rom.pump_report``)."""
+    import sys
+
+    from rom.pump_report import response_summary
+
+    params = load_params(ns.params, pump_table=ns.pump_table,
+                         pump_options={"extrapolate": ns.extrapolate, "response": ns.pump_response})
+    note = response_summary(params)["pump_response_note"]
+    if note:
+        print(f"NOTE: {note}", file=sys.stderr)
+    return params
 
 
 def _check_table(ns, params, voltages) -> None:
