@@ -310,8 +310,8 @@ def check_claim_voltages(params, claims) -> None:
         raise CaseError("identify claim voltages", "; ".join(bad),
                         f"voltages within the pump curve's range 0-{hi / KV:g} kV (rows {lo / KV:g}-{hi / KV:g} kV, "
                         f"{curve.source})",
-                        hint="extend the pump curve, set pump.extrapolate = 'constant' or 'linear' in the robot, "
-                             "lower those claims' voltages or leave the claims out (claims.check_*)")
+                        hint="extend the pump curve, set pump.extrapolate = 'constant', 'linear' or 'fit' in the "
+                             "robot, lower those claims' voltages or leave the claims out (claims.check_*)")
 
 
 def _verdict(ok: bool, value, violation: float) -> dict:

@@ -11,8 +11,10 @@
   series stack passes the per-pair free flow);
 * the voltage range of its rows: a drive above the last row V_max is a
   ``CaseError`` naming the voltage and the range unless ``extrapolation`` is
-  ``"constant"`` (held at the last row) or ``"linear"`` (the last segment's
-  slope); between 0 V (pump off: no pressure, no flow, known exactly) and the
+  ``"constant"`` (held at the last row), ``"linear"`` (the last segment's
+  slope) or ``"fit"`` (the least-squares a V² + b V through the origin on the
+  rows, the paper's form, fitted to the pressure and to the free flow
+  separately: ``pressure_fit``, ``flow_fit``); between 0 V (pump off: no pressure, no flow, known exactly) and the
   first row the curve is interpolated linearly to that point;
 * the pump's Δp–Q characteristic per wetted pair. With a per-voltage table
   (``points[i]["characteristic"]`` in the JSON, samples with
@@ -41,6 +43,7 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import dataclass, replace
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -104,10 +107,10 @@ class RingPumpCurve(PumpCurve):
             raise CaseError("drive voltage", f"{v / KV:g} kV",
                             f"within the pump curve's range 0-{hi / KV:g} kV (rows {lo / KV:g}-{hi / KV:g} kV, "
                             f"0 kV: pump off) ({self.source})",
-                            hint="extend the pump curve, or set pump.extrapolate = 'constant' or 'linear' "
+                            hint="extend the pump curve, or set pump.extrapolate = 'constant', 'linear' or 'fit' "
                                  "(--extrapolate) to use it beyond its rows")
 
-    def _interp(self, voltage_V: float, values) -> float:
+    def _interp(self, voltage_V: float, values, fit=None) -> float:
         v = abs(voltage_V)
         if v == 0.0:
             return 0.0
@@ -117,7 +120,29 @@ class RingPumpCurve(PumpCurve):
         Vr, yr = V[rows], y[rows]
         if self.extrapolation == "linear" and Vr.size >= 2 and v > Vr[-1]:
             return float(yr[-1] + (yr[-1] - yr[-2]) / (Vr[-1] - Vr[-2]) * (v - Vr[-1]))
+        if self.extrapolation == "fit" and fit is not None and v > Vr[-1]:
+            return float(fit(v / KV))
         return float(np.interp(v, V, y))
+
+    def _fit(self, values):
+        """Least-squares ``ehdflow.pump.fit.QuadraticFit`` y = a V² + b V (V in kV) through the rows (V > 0)."""
+        from ehdflow.pump.fit import fit_quadratic
+
+        V, y = np.asarray(self.voltage_V), np.asarray(values, dtype=float)
+        rows = V > 0
+        if np.count_nonzero(rows) < 2:
+            raise CaseError("pump.extrapolate", "fit", f"a pump curve with at least two rows ({self.source})")
+        return fit_quadratic(V[rows] / KV, y[rows])
+
+    @cached_property
+    def pressure_fit(self):
+        """a V² + b V (V in kV) [Pa] of the rows' pressure, before ``scale`` (extrapolation 'fit')."""
+        return self._fit(self.pressure_Pa)
+
+    @cached_property
+    def flow_fit(self):
+        """a V² + b V (V in kV) [m³/s] of the rows' free flow (extrapolation 'fit'); None without a flow column."""
+        return self._fit(self.flow_rate_m3_s) if self.flow_rate_m3_s else None
 
     # ---- PumpCurve interface -------------------------------------------------
     @property
@@ -126,7 +151,8 @@ class RingPumpCurve(PumpCurve):
 
     def pressure(self, voltage_V: float) -> float:
         """Blocked pressure [Pa] of the file's ``pairs`` at ``voltage_V`` [V], times ``scale``."""
-        return self.scale * self._interp(voltage_V, self.pressure_Pa)
+        fit = self.pressure_fit if self.extrapolation == "fit" else None
+        return self.scale * self._interp(voltage_V, self.pressure_Pa, fit)
 
     def pressure_within(self, voltage_V: float) -> float:
         lo, hi = self.voltage_range
@@ -138,7 +164,7 @@ class RingPumpCurve(PumpCurve):
         """Free flow Q₀ [m³/s] of the (series) pump at ``voltage_V`` [V]."""
         if not self.flow_rate_m3_s:
             raise CaseError("pump curve", self.source, "a table with a flow_rate_mL_min column")
-        return self._interp(voltage_V, self.flow_rate_m3_s)
+        return self._interp(voltage_V, self.flow_rate_m3_s, self.flow_fit if self.extrapolation == "fit" else None)
 
     # ---- characteristic --------------------------------------------------------
     def pair_resistance(self, voltage_V: float) -> float:
@@ -372,10 +398,13 @@ def load_pump_file(path, key: str = "pump.table", curve_pairs: float = 0.0, extr
     vv = np.concatenate([[0.0], V]) * KV
     pp = np.concatenate([[0.0], dp * pairs])
     qq = np.concatenate([[0.0], q0]) * ML_PER_MIN
-    return RingPumpCurve(tuple(vv), tuple(pp), tuple(qq), pairs, src, None, None,
-                         voltage_range=(float(V[0] * KV), float(V[-1] * KV)), extrapolation=extrapolation,
-                         scale=float(scale), characteristics=chars, response=resp, scaling=scaling,
-                         flow_limited=characteristic != "ideal")
+    curve = RingPumpCurve(tuple(vv), tuple(pp), tuple(qq), pairs, src, None, None,
+                          voltage_range=(float(V[0] * KV), float(V[-1] * KV)), extrapolation=extrapolation,
+                          scale=float(scale), characteristics=chars, response=resp, scaling=scaling,
+                          flow_limited=characteristic != "ideal")
+    if extrapolation == "fit":
+        curve.pressure_fit   # noqa: B018 - a curve of one row cannot be fitted: say so now, not mid-run
+    return curve
 
 
 def with_pressure_per_pair(curve: PumpCurve, pressure_Pa: float, voltage_V: float) -> PumpCurve:

@@ -1,4 +1,5 @@
-"""What drives the ring, in words for its summaries: the pump's response and where it comes from.
+"""What drives the ring, in words for its summaries: the pump's response and where it comes from, and how its
+curve is used beyond its last row.
 
 A pump response file (``pump_response.json`` of ``ehdflow ring pump-response``,
 named by ``pump.response`` / ``--pump-response`` or found beside the pump
@@ -10,7 +11,7 @@ says so (``pump_response_note``), and the ring commands print that note.
 
 from __future__ import annotations
 
-from ehdflow.config.units import MS
+from ehdflow.config.units import KV, ML_PER_MIN, MS
 
 
 def response_summary(params) -> dict:
@@ -28,3 +29,29 @@ def response_summary(params) -> dict:
         note = (f"pump.response_time_ms = {fallback / MS:g} ms is not used: the response file {resp.source} "
                 "gives the pump's times (τ_on, τ_off, dead times per voltage)")
     return {"pump_response": f"file {resp.source}", "pump_response_note": note}
+
+
+def _fit_summary(fit, last_V: float, last_value: float, factor: float, unit: str) -> dict:
+    """The fit's coefficients (V in kV) in ``unit``, its R² and its deviation from the table at the last row."""
+    at_last = fit(last_V / KV)
+    return {f"a_{unit}_per_kV2": factor * fit.a, f"b_{unit}_per_kV": factor * fit.b, "r_squared": fit.r_squared,
+            "points": fit.n, "fit_over_table_at_last_row": float(at_last / last_value) if last_value else None}
+
+
+def extrapolation_summary(curve) -> dict | None:
+    """How a pump curve with a voltage range (``rom.pump.RingPumpCurve``) is used above its last row:
+    ``{"mode", "voltage_range_kV", "pressure_fit", "flow_fit"}`` (the fits only for mode 'fit': a V² + b V, V in
+    kV, of the curve's pressure [Pa, its ``pairs`` pairs, times the pressure scale] and free flow [mL/min]); None
+    for a curve without a range (eq. 8)."""
+    if not hasattr(curve, "voltage_range") or not hasattr(curve, "extrapolation"):
+        return None
+    lo, hi = curve.voltage_range
+    out = {"mode": curve.extrapolation, "voltage_range_kV": [lo / KV, hi / KV]}
+    if curve.extrapolation == "fit":
+        last = len(curve.voltage_V) - 1
+        out["pressure_fit"] = {"of": f"pressure of {curve.pairs:g} pairs",
+                               **_fit_summary(curve.pressure_fit, hi, curve.pressure_Pa[last], curve.scale, "Pa")}
+        out["flow_fit"] = None if curve.flow_fit is None else {
+            "of": "free flow", **_fit_summary(curve.flow_fit, hi, curve.flow_rate_m3_s[last], 1.0 / ML_PER_MIN,
+                                              "mL_min")}
+    return out

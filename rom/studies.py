@@ -25,7 +25,7 @@ from rom.dynamics import PumpFlowWarning, RingModel, simulate
 from rom.metrics import REGIMES, thresholds_summary
 from rom.metrics import classify as classify_motion
 from rom.published import angular_velocity_eq17
-from rom.pump_report import response_summary
+from rom.pump_report import extrapolation_summary, response_summary
 from rom.statics import static_lift, threshold_voltage
 
 
@@ -65,8 +65,8 @@ def pump_flow_summary(params, res, voltage) -> dict:
 
 def pump_summary(params) -> dict:
     """What drives the ring, for every study's summary (``"pump"``): the pump's response and where it comes
-    from (``rom.pump_report``)."""
-    return response_summary(params)
+    from, and the curve's use beyond its last row (``extrapolation``; ``rom.pump_report``)."""
+    return {**response_summary(params), "extrapolation": extrapolation_summary(params.pump.curve)}
 
 
 def _run(params, voltage, frequency, duty, duration, model=None):

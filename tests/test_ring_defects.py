@@ -241,3 +241,72 @@ def test_identify_reports_a_sampled_response_time_that_a_file_replaces(tmp_path)
     curve.parent.joinpath("pump_response.json").unlink()
     summary = run_identify(load_spec(spec), tmp_path / "id2", samples=3, workers=0, progress=False)
     assert summary["sampled_response_time_unused"] == {"samples": 0, "note": None}
+
+
+# ---------------------------------------------------------------- 5. --extrapolate fit
+
+
+#: per-pair blocked pressure [Pa] and free flow [mL/min] of a curve to 3 kV that bends up more than a parabola's
+#: chord: its last segment's slope undershoots the a V² + b V fit beyond the rows
+ROWS = {1.0: (11.0, 30.0), 2.0: (52.0, 95.0), 3.0: (118.0, 190.0)}
+
+
+def bent_curve(tmp_path, pairs=10, cp=15.0, cq=11.0):
+    folder = tmp_path / "bent"
+    folder.mkdir()
+    points = [{"voltage_kV": v, "pressure_per_pair_Pa": dp, "flow_rate_per_pair_mL_min": q,
+               "pressure_Pa": dp * pairs / cp, "flow_rate_mL_min": q / cq} for v, (dp, q) in ROWS.items()]
+    (folder / "pump_curve.json").write_text(json.dumps({
+        "scaling": {"pairs": pairs, "arrangement": "series", "Cp": cp, "Cq": cq, "factor_mode": "divide"},
+        "points": points}))
+    return folder
+
+
+def _lstsq(values):
+    import numpy as np
+
+    v = np.array(list(ROWS))
+    coef, *_ = np.linalg.lstsq(np.column_stack([v ** 2, v]), np.array(values), rcond=None)
+    return coef
+
+
+def test_fit_extrapolation_is_the_least_squares_av2_bv_of_the_rows(tmp_path):
+    """Beyond the last row 'fit' gives a V² + b V through the origin, least squares on the rows (pressure and free
+    flow separately, with the file's factors); within the rows the table as before; 'linear' gives less at 4.5 kV."""
+    folder = bent_curve(tmp_path)
+    fit = load_params(PAPER_ROBOT, pump_table=folder, pump_options={"extrapolate": "fit"}).pump.curve
+    lin = load_params(PAPER_ROBOT, pump_table=folder, pump_options={"extrapolate": "linear"}).pump.curve
+    a, b = _lstsq([dp * 10 / 15.0 for dp, _ in ROWS.values()])
+    qa, qb = _lstsq([q / 11.0 for _, q in ROWS.values()])
+    for v in (4.5, 5.5):
+        assert fit.pressure(v * KV) == pytest.approx(a * v * v + b * v, rel=1e-12)
+        assert fit.flow_rate(v * KV) == pytest.approx((qa * v * v + qb * v) * 1e-6 / 60, rel=1e-12)
+        assert lin.pressure(v * KV) < 0.95 * fit.pressure(v * KV)
+    assert fit.pressure(2.5 * KV) == pytest.approx(lin.pressure(2.5 * KV), rel=1e-15)   # the rows: the table
+    assert fit.pressure(2.5 * KV) == pytest.approx((52.0 + 118.0) / 2 * 10 / 15.0, rel=1e-12)
+
+
+def test_cli_extrapolate_fit_reports_the_fit(tmp_path, capsys):
+    folder = bent_curve(tmp_path)
+    out = tmp_path / "sim"
+    assert main(["ring", "simulate", "--pump-table", str(folder), "--voltage-kV", "4.5", "--extrapolate", "fit",
+                 "--duration-s", "0.2", "--out", str(out), "--quiet"]) == 0
+    assert "extrapolated (fit)" in capsys.readouterr().err
+    ex = json.loads((out / "time_response.json").read_text())["summary"]["pump"]["extrapolation"]
+    assert ex["mode"] == "fit" and ex["voltage_range_kV"] == [1.0, 3.0]
+    a, b = _lstsq([dp * 10 / 15.0 for dp, _ in ROWS.values()])
+    assert ex["pressure_fit"]["a_Pa_per_kV2"] == pytest.approx(a, rel=1e-12)
+    assert ex["pressure_fit"]["b_Pa_per_kV"] == pytest.approx(b, rel=1e-12)
+    qa, qb = _lstsq([q / 11.0 for _, q in ROWS.values()])
+    assert ex["flow_fit"]["a_mL_min_per_kV2"] == pytest.approx(qa, rel=1e-12)
+    assert ex["flow_fit"]["b_mL_min_per_kV"] == pytest.approx(qb, rel=1e-12)
+    assert ex["pressure_fit"]["fit_over_table_at_last_row"] == pytest.approx((9 * a + 3 * b) / (118 * 10 / 15.0))
+
+
+def test_fit_extrapolation_needs_two_rows(tmp_path):
+    from ehdflow.errors import CaseError
+    from rom.pump import load_pump_file
+
+    with pytest.raises(CaseError) as exc:
+        load_pump_file(short_curve(tmp_path, volts=(2.0,)), extrapolation="fit")
+    assert exc.value.key == "pump.extrapolate" and "two rows" in str(exc.value)

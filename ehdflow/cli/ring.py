@@ -49,7 +49,8 @@ def _common(p, command: str):
                         "voltage_kV,pressure_Pa,flow_rate_mL_min CSV (pairs from pump.curve_pairs)")
     p.add_argument("--extrapolate", default=None, choices=EXTRAPOLATIONS,
                    help="a drive outside the pump curve's voltage range: none (error, default pump.extrapolate), "
-                        "constant or linear")
+                        "constant (last row), linear (last segment) or fit (least-squares a V^2 + b V through the "
+                        "origin on the curve's rows, pressure and flow; the summary gives the coefficients)")
     p.add_argument("--pump-response", default=None, metavar="JSON",
                    help="pump_response.json of `ehdflow ring pump-response` (default: pump.response, or the one "
                         "beside the pump curve; else the fallback pump.response_time_ms)")

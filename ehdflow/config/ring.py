@@ -18,7 +18,7 @@ from ehdflow.config.schema import meta
 
 LAYOUTS = ("uniform", "arc")
 PUMP_SOURCES = ("polynomial", "table")
-EXTRAPOLATIONS = ("none", "constant", "linear")
+EXTRAPOLATIONS = ("none", "constant", "linear", "fit")
 CHARACTERISTICS = ("auto", "characteristic", "ideal")
 #: units eq. 9 may be read in, as multiples of mL/min
 FLOW_UNITS = {"mL/min": 1.0, "uL/min": 1e-3, "mL/s": 60.0, "uL/s": 0.06}
@@ -98,7 +98,8 @@ class RingPumpSection:
                                        "scaled to it (instead of pressure_scale)", lo=0.0, hi=1e9)
     extrapolate: str = meta("none", choices=EXTRAPOLATIONS,
                             doc="a drive outside the pump curve's voltage range: 'none' is an error, 'constant' "
-                            "holds the nearest row, 'linear' extends the end segment")
+                            "holds the nearest row, 'linear' extends the end segment, 'fit' the least-squares "
+                            "a V² + b V through the origin on the curve's rows (pressure and flow)")
     characteristic: str = meta("auto", choices=CHARACTERISTICS,
                                doc="'auto': a pump-curve file's Δp–Q characteristic (its Δp(Q) table, else the "
                                "line through Δp₀ and Q₀) limits the flow, the polynomial is an ideal source; "
