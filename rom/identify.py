@@ -687,6 +687,19 @@ def robot_toml(raw: dict, base_dir: str, header: str = "") -> str:
     return "\n".join(lines) + "\n"
 
 
+def robot_pump_model(spec: IdentifySpec) -> dict | None:
+    """``rom.pump_report.pump_model_summary`` of the robot before sampling (unknowns such as pump.table or
+    pump.characteristic may change it per sample); None when that robot does not load on its own."""
+    from rom.params import params_from_dict
+    from rom.pump_report import pump_model_summary
+
+    try:
+        params = params_from_dict(spec.robot_raw, base_dir=spec.robot_dir)
+    except CaseError:
+        return None
+    return {**pump_model_summary(params), "of": "the robot before sampling"}
+
+
 #: at most this many accepted samples are also written as robot case files
 MAX_CASE_FILES = 100
 
@@ -713,6 +726,7 @@ def run_identify(spec: IdentifySpec, out_dir, samples: int | None = None, worker
             results.append({"valid": False, "error": err, "values": t.payload["values"],
                             "claims": {c: _verdict(False, None, 1.0) for c in CLAIMS}})
     summary = analyse(results, spec)
+    summary["pump"] = robot_pump_model(spec)
     unused = summary.get("sampled_response_time_unused") or {}
     if unused.get("samples"):
         import warnings

@@ -93,6 +93,8 @@ class Pump:
     response_time: float
     internal_resistance: float = 0.0
     fallback_response_time: float | None = None   # [s] pump.response_time_ms as given (None: not given)
+    characteristic: str = "auto"                  # pump.characteristic as set (rom.pump_report: why this model)
+    table_from: str = ""                          # where a pump-curve file came from: '--pump-table', 'pump.table'
 
 
 @dataclass(frozen=True)
@@ -292,8 +294,9 @@ def params_from_dict(raw: dict, base_dir=None, pump_table=None, source: str = ""
         raise CaseError("pump.response_time_ms", None, "a time >= 0 ms (the fallback response time)",
                         hint="no pump response file was given or found beside the pump curve "
                              "(pump.response, `ehdflow ring pump-response`)")
+    table_from = "--pump-table" if pump_table is not None else ("pump.table" if pu.source == "table" else "")
     pump = Pump(curve, tau_fallback if tau_fallback is not None else 0.0, pu.internal_resistance_Pa_s_m3,
-                tau_fallback)
+                tau_fallback, pu.characteristic, table_from)
     drive = Drive(dr.voltage_kV * KV, dr.frequency_Hz, dr.duty, dr.max_frequency_Hz,
                   dr.max_frequency_voltage_kV * KV, dr.max_voltage_kV * KV, dr.strict_limits)
     if dr.voltage_kV > dr.max_voltage_kV:

@@ -1,5 +1,13 @@
-"""What drives the ring, in words for its summaries: the pump's response and where it comes from, and how its
-curve is used beyond its last row.
+"""What drives the ring, in words for its summaries: the pump model and why, the pump's response and where it
+comes from, and how its curve is used beyond its last row.
+
+The pump model decides whether the robot rolls at all: the same eq. 8/9 data
+creep as a flow-limited pump and roll as an ideal source, and the shipped
+robot's k1 and ξ_m1 were calibrated against the ideal source. So every ring
+summary names the model (``pump_model_summary``: ``model`` is
+``IDEAL_SOURCE`` or ``FLOW_LIMITED_TABLE`` / ``FLOW_LIMITED_POLYNOMIAL``) and
+the setting that chose it, and the commands print it with their progress
+(``pump_model_line``).
 
 A pump response file (``pump_response.json`` of ``ehdflow ring pump-response``,
 named by ``pump.response`` / ``--pump-response`` or found beside the pump
@@ -12,6 +20,45 @@ says so (``pump_response_note``), and the ring commands print that note.
 from __future__ import annotations
 
 from ehdflow.config.units import KV, ML_PER_MIN, MS
+
+IDEAL_SOURCE = "ideal source"
+FLOW_LIMITED_TABLE = "flow-limited pump table"
+FLOW_LIMITED_POLYNOMIAL = "flow-limited polynomial"
+
+
+def pump_model_summary(params) -> dict:
+    """``{"model", "characteristic", "reason", "curve"}`` of RobotParams ``params``: which pump model drives the
+    ring (an ideal pressure source, or a pressure source limited by its Δp–Q characteristic), the
+    characteristic, why (the ``pump.characteristic`` setting and the pump's source) and the curve's source."""
+    pump, curve = params.pump, params.pump.curve
+    limited = bool(getattr(curve, "flow_limited", False))
+    from_file = bool(pump.table_from)
+    setting = f"pump.characteristic = '{pump.characteristic}'"
+    if limited:
+        model = FLOW_LIMITED_TABLE if from_file else FLOW_LIMITED_POLYNOMIAL
+        characteristic = ("the file's Δp(Q) table per voltage" if getattr(curve, "characteristics", ()) else
+                          "the line through Δp₀ and Q₀ (r = Δp₀/Q₀ per wetted pair)")
+        if pump.characteristic == "auto":
+            reason = (f"{setting} with a pump-curve file ({pump.table_from}): its Δp–Q characteristic limits the "
+                      "slug's flow; 'ideal' drives the same curve as a pressure source")
+        else:
+            reason = f"{setting}: flow-limited" + ("" if from_file else ", eq. 9 read as the free flow Q₀")
+    else:
+        model, characteristic = IDEAL_SOURCE, "none: the curve's pressure whatever the flow"
+        if pump.characteristic == "ideal":
+            reason = f"{setting}: the curve's pressure without its flow limit"
+        else:
+            reason = (f"{setting} with the polynomial pump (eq. 8): an ideal pressure source, the model the shipped "
+                      "k1 and ξ_m1 were calibrated against; a pump-curve file (--pump-table) is flow-limited")
+    if pump.internal_resistance > 0:
+        characteristic += f", plus pump.internal_resistance_Pa_s_m3 = {pump.internal_resistance:g} in series"
+    return {"model": model, "characteristic": characteristic, "reason": reason, "curve": curve.source}
+
+
+def pump_model_line(params) -> str:
+    """One line for the progress output: ``pump: <model> (<curve>): <reason>``."""
+    m = pump_model_summary(params)
+    return f"pump: {m['model']} ({m['curve']}): {m['reason']}"
 
 
 def response_summary(params) -> dict:

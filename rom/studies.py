@@ -25,7 +25,7 @@ from rom.dynamics import PumpFlowWarning, RingModel, simulate
 from rom.metrics import REGIMES, thresholds_summary
 from rom.metrics import classify as classify_motion
 from rom.published import angular_velocity_eq17
-from rom.pump_report import extrapolation_summary, response_summary
+from rom.pump_report import extrapolation_summary, pump_model_summary, response_summary
 from rom.statics import static_lift, threshold_voltage
 
 
@@ -64,9 +64,11 @@ def pump_flow_summary(params, res, voltage) -> dict:
 
 
 def pump_summary(params) -> dict:
-    """What drives the ring, for every study's summary (``"pump"``): the pump's response and where it comes
-    from, and the curve's use beyond its last row (``extrapolation``; ``rom.pump_report``)."""
-    return {**response_summary(params), "extrapolation": extrapolation_summary(params.pump.curve)}
+    """What drives the ring, for every study's summary (``"pump"``): the pump model and why (``model``,
+    ``characteristic``, ``reason``, ``curve``), the pump's response and where it comes from, and the curve's use
+    beyond its last row (``extrapolation``; ``rom.pump_report``)."""
+    return {**pump_model_summary(params), **response_summary(params),
+            "extrapolation": extrapolation_summary(params.pump.curve)}
 
 
 def _run(params, voltage, frequency, duty, duration, model=None):

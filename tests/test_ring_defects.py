@@ -310,3 +310,62 @@ def test_fit_extrapolation_needs_two_rows(tmp_path):
     with pytest.raises(CaseError) as exc:
         load_pump_file(short_curve(tmp_path, volts=(2.0,)), extrapolation="fit")
     assert exc.value.key == "pump.extrapolate" and "two rows" in str(exc.value)
+
+
+# ---------------------------------------------------------------- 6. which pump model drives the ring, and why
+
+
+@pytest.mark.filterwarnings("ignore::rom.dynamics.PumpFlowWarning")
+def test_summaries_and_progress_name_the_pump_model_and_why(tmp_path, capsys):
+    """The shipped robot (eq. 8, 'auto') is an ideal source; the same command on a pump-curve file is flow-limited:
+    the summary's pump.model, its reason and the progress lines say so, and agree with the model the run used."""
+    from rom.dynamics import RingModel
+
+    out = tmp_path / "ds"
+    args = ["ring", "duty-sweep", "--points", "2", "--duration-s", "0.3", "--voltage-kV", "3", "--out", str(out)]
+    assert main(args) == 0
+    err = capsys.readouterr().err
+    pump = json.loads((out / "duty_sweep.json").read_text())["summary"]["pump"]
+    assert pump["model"] == "ideal source" and "pump.characteristic = 'auto'" in pump["reason"]
+    assert "polynomial" in pump["reason"] and "calibrated" in pump["reason"]
+    assert "ring duty-sweep: pump: ideal source" in err and "ring duty-sweep: 2/2 duties, 95 % [ideal source]" in err
+    assert not RingModel.from_params(load_params()).flow_limited
+    curve = short_curve(tmp_path)
+    assert main(args + ["--pump-table", str(curve)]) == 0
+    err = capsys.readouterr().err
+    pump = json.loads((out / "duty_sweep.json").read_text())["summary"]["pump"]
+    assert pump["model"] == "flow-limited pump table" and "--pump-table" in pump["reason"]
+    assert pump["characteristic"].startswith("the line through Δp₀ and Q₀") and str(curve) in pump["curve"]
+    assert "ring duty-sweep: 2/2 duties, 95 % [flow-limited pump table]" in err
+    assert RingModel.from_params(load_params(PAPER_ROBOT, pump_table=curve)).flow_limited
+
+
+@pytest.mark.parametrize("source, characteristic, model, said", [
+    ("table", "ideal", "ideal source", "'ideal': the curve's pressure without its flow limit"),
+    ("table", "characteristic", "flow-limited pump table", "'characteristic': flow-limited"),
+    ("polynomial", "characteristic", "flow-limited polynomial", "eq. 9 read as the free flow Q₀"),
+])
+def test_the_pump_model_follows_the_characteristic_setting(tmp_path, source, characteristic, model, said):
+    from rom.dynamics import RingModel
+    from rom.pump_report import pump_model_summary
+
+    if source == "table":
+        robot = table_robot(tmp_path, short_curve(tmp_path), characteristic=characteristic)
+    else:
+        robot = tmp_path / "robot.toml"
+        robot.write_text(PAPER_ROBOT.read_text().replace('source = "polynomial"', 'source = "polynomial"\n'
+                                                         f'characteristic = "{characteristic}"'))
+    params = load_params(robot)
+    m = pump_model_summary(params)
+    assert m["model"] == model and said in m["reason"]
+    assert RingModel.from_params(params).flow_limited is (model != "ideal source")
+
+
+def test_identify_summary_names_the_robots_pump_model(tmp_path, capsys):
+    robot = table_robot(tmp_path, short_curve(tmp_path, volts=(1.0, 2.0, 4.0, 6.0)))
+    out = tmp_path / "id"
+    assert main(["ring", "identify", "--spec", str(fill_only_spec(tmp_path, robot)), "--samples", "2",
+                 "--workers", "0", "--out", str(out)]) == 0
+    assert "ring identify: the robot's pump: flow-limited pump table" in capsys.readouterr().err
+    pump = json.loads((out / "identify.json").read_text())["summary"]["pump"]
+    assert pump["model"] == "flow-limited pump table" and pump["of"] == "the robot before sampling"

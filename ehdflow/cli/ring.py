@@ -61,18 +61,37 @@ def _common(p, command: str):
 
 
 def _load(ns):
-    """The robot of ``--params`` with the pump options; a note on stderr when a response file replaces the robot's
-    fallback response time (``rom.pump_report``)."""
+    """The robot of ``--params`` with the pump options. On stderr (not with ``--quiet``) the pump model that drives
+    it and why, and (always) a note when a response file replaces the robot's fallback response time
+    (``rom.pump_report``)."""
     import sys
 
-    from rom.pump_report import response_summary
+    from rom.pump_report import pump_model_line, response_summary
 
     params = load_params(ns.params, pump_table=ns.pump_table,
                          pump_options={"extrapolate": ns.extrapolate, "response": ns.pump_response})
+    if not getattr(ns, "quiet", False):
+        print(f"ring {getattr(ns, 'ring_command', '')}: {pump_model_line(params)}", file=sys.stderr)
     note = response_summary(params)["pump_response_note"]
     if note:
         print(f"NOTE: {note}", file=sys.stderr)
     return params
+
+
+def _progress(ns, params, label: str):
+    """The progress callback of ``label`` (None with ``--quiet``), each line's item tagged with the pump model:
+    ``ring duty-sweep: 3/19 duties, 15 % [ideal source] | ...``."""
+    from rom.pump_report import pump_model_summary
+
+    step = progress_for(ns, label)
+    if step is None:
+        return None
+    tag = f"[{pump_model_summary(params)['model']}]"
+
+    def progress(done: int, total: int, text: str = "") -> None:
+        step(done, total, f"{text} {tag}" if text else tag)
+
+    return progress
 
 
 def _check_table(ns, params, voltages) -> None:
@@ -163,7 +182,7 @@ def _duty_sweep(ns) -> int:
     return _report(studies.duty_sweep(p, ns.out, v,
                                       _arg("--frequency-Hz", "drive", "frequency_Hz", ns.frequency_Hz), duties,
                                       _duration("--duration-s", ns.duration_s, p),
-                                      progress=progress_for(ns, "ring duty-sweep")), ns)
+                                      progress=_progress(ns, p, "ring duty-sweep")), ns)
 
 
 def _regime_map(ns) -> int:
@@ -180,7 +199,7 @@ def _regime_map(ns) -> int:
                                       np.linspace(d0, d1, nd),
                                       _arg("--frequency-Hz", "drive", "frequency_Hz", ns.frequency_Hz),
                                       _duration("--duration-s", ns.duration_s, p),
-                                      progress=progress_for(ns, "ring regime-map")), ns)
+                                      progress=_progress(ns, p, "ring regime-map")), ns)
 
 
 def _fill_sweep(ns) -> int:
@@ -193,7 +212,7 @@ def _fill_sweep(ns) -> int:
     vols = np.linspace(v0, v1, _count("--volumes-mL N", n))
     v = _arg("--voltage-kV", "drive", "voltage_kV", ns.voltage_kV) * KV
     _check_table(ns, p, [v])
-    return _report(studies.fill_sweep(p, ns.out, vols, v, progress=progress_for(ns, "ring fill-sweep")), ns)
+    return _report(studies.fill_sweep(p, ns.out, vols, v, progress=_progress(ns, p, "ring fill-sweep")), ns)
 
 
 def _identify(ns) -> int:
@@ -201,9 +220,22 @@ def _identify(ns) -> int:
 
     spec = load_spec(ns.spec)
     n = _count_samples(ns.samples) if ns.samples is not None else None
+    if not getattr(ns, "quiet", False):
+        _identify_pump_line(spec)
     summary = run_identify(spec, ns.out, samples=n, workers=ns.workers, scheduler=ns.scheduler,
                            progress=not (getattr(ns, "no_progress", False) or getattr(ns, "quiet", False)))
     return _report(summary, ns)
+
+
+def _identify_pump_line(spec) -> None:
+    """The pump model of identify's robot before sampling, on stderr (nothing when that robot does not load)."""
+    import sys
+
+    from rom.identify import robot_pump_model
+
+    m = robot_pump_model(spec)
+    if m is not None:
+        print(f"ring identify: the robot's pump: {m['model']} ({m['curve']}): {m['reason']}", file=sys.stderr)
 
 
 def _count_samples(value) -> int:

@@ -174,7 +174,10 @@ def _ring(out: Path, table: Path, quick: bool, log, step=None):
     from rom.studies import duty_sweep, fill_sweep, sway, time_response
 
     log("[4/5] ring model driven by the calibrated ehdflow pump curve")
+    from rom.pump_report import pump_model_line
+
     params = load_params(None, pump_table=table)
+    log(f"      {pump_model_line(params)}")
     d = out / "ring"
     duties = np.linspace(0.1, 0.9, 9) if quick else None
     step = step or (lambda label: None)
