@@ -6,8 +6,8 @@ creep as a flow-limited pump and roll as an ideal source, and the shipped
 robot's k1 and ξ_m1 were calibrated against the ideal source. So every ring
 summary names the model (``pump_model_summary``: ``model`` is
 ``IDEAL_SOURCE`` or ``FLOW_LIMITED_TABLE`` / ``FLOW_LIMITED_POLYNOMIAL``) and
-the setting that chose it, and the commands print it with their progress
-(``pump_model_line``).
+the setting that chose it; the sweeps tag their progress lines with the model,
+and ``pump_model_line`` is the one-line form (``reproduce`` logs it).
 
 A pump response file (``pump_response.json`` of ``ehdflow ring pump-response``,
 named by ``pump.response`` / ``--pump-response`` or found beside the pump

@@ -328,7 +328,7 @@ def test_summaries_and_progress_name_the_pump_model_and_why(tmp_path, capsys):
     pump = json.loads((out / "duty_sweep.json").read_text())["summary"]["pump"]
     assert pump["model"] == "ideal source" and "pump.characteristic = 'auto'" in pump["reason"]
     assert "polynomial" in pump["reason"] and "calibrated" in pump["reason"]
-    assert "ring duty-sweep: pump: ideal source" in err and "ring duty-sweep: 2/2 duties, 95 % [ideal source]" in err
+    assert "ring duty-sweep: 2/2 duties, 95 % [ideal source]" in err
     assert not RingModel.from_params(load_params()).flow_limited
     curve = short_curve(tmp_path)
     assert main(args + ["--pump-table", str(curve)]) == 0
@@ -361,11 +361,10 @@ def test_the_pump_model_follows_the_characteristic_setting(tmp_path, source, cha
     assert RingModel.from_params(params).flow_limited is (model != "ideal source")
 
 
-def test_identify_summary_names_the_robots_pump_model(tmp_path, capsys):
+def test_identify_summary_names_the_robots_pump_model(tmp_path):
     robot = table_robot(tmp_path, short_curve(tmp_path, volts=(1.0, 2.0, 4.0, 6.0)))
     out = tmp_path / "id"
     assert main(["ring", "identify", "--spec", str(fill_only_spec(tmp_path, robot)), "--samples", "2",
                  "--workers", "0", "--out", str(out)]) == 0
-    assert "ring identify: the robot's pump: flow-limited pump table" in capsys.readouterr().err
     pump = json.loads((out / "identify.json").read_text())["summary"]["pump"]
     assert pump["model"] == "flow-limited pump table" and pump["of"] == "the robot before sampling"

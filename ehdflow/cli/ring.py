@@ -61,17 +61,15 @@ def _common(p, command: str):
 
 
 def _load(ns):
-    """The robot of ``--params`` with the pump options. On stderr (not with ``--quiet``) the pump model that drives
-    it and why, and (always) a note when a response file replaces the robot's fallback response time
-    (``rom.pump_report``)."""
+    """The robot of ``--params`` with the pump options; a note on stderr when a response file replaces the robot's
+    fallback response time (``rom.pump_report``). The pump model and why are in the summary and the progress lines
+    (``_progress``), not in a line of their own: a command that fails prints one line only."""
     import sys
 
-    from rom.pump_report import pump_model_line, response_summary
+    from rom.pump_report import response_summary
 
     params = load_params(ns.params, pump_table=ns.pump_table,
                          pump_options={"extrapolate": ns.extrapolate, "response": ns.pump_response})
-    if not getattr(ns, "quiet", False):
-        print(f"ring {getattr(ns, 'ring_command', '')}: {pump_model_line(params)}", file=sys.stderr)
     note = response_summary(params)["pump_response_note"]
     if note:
         print(f"NOTE: {note}", file=sys.stderr)
@@ -220,22 +218,9 @@ def _identify(ns) -> int:
 
     spec = load_spec(ns.spec)
     n = _count_samples(ns.samples) if ns.samples is not None else None
-    if not getattr(ns, "quiet", False):
-        _identify_pump_line(spec)
     summary = run_identify(spec, ns.out, samples=n, workers=ns.workers, scheduler=ns.scheduler,
                            progress=not (getattr(ns, "no_progress", False) or getattr(ns, "quiet", False)))
     return _report(summary, ns)
-
-
-def _identify_pump_line(spec) -> None:
-    """The pump model of identify's robot before sampling, on stderr (nothing when that robot does not load)."""
-    import sys
-
-    from rom.identify import robot_pump_model
-
-    m = robot_pump_model(spec)
-    if m is not None:
-        print(f"ring identify: the robot's pump: {m['model']} ({m['curve']}): {m['reason']}", file=sys.stderr)
 
 
 def _count_samples(value) -> int:
