@@ -68,6 +68,8 @@ DERIVED = {"pump.pressure_scale", "ring.radius_scale"}
 DERIVED_RANGE = (1e-3, 1e3)
 #: two claims conflict when they are met together this much less often than if they were independent ...
 CONFLICT_RATIO = 0.25
+#: the fallback response time of the pump, used only where no pump response file is read (rom.pump)
+RESPONSE_TIME = "pump.response_time_ms"
 #: ... and independence would have them together at least this many times (else too few samples to tell)
 MIN_EXPECTED = 3.0
 
@@ -161,6 +163,12 @@ def spec_from_dict(raw: dict, base_dir=".", source: str = "") -> IdentifySpec:
         robot = Path(base_dir) / robot
     robot = robot.resolve()   # the cache key holds the folder: the same wherever the command runs from
     robot_raw = read_toml(robot, "identify.robot")
+    named = (robot_raw.get("pump") or {}).get("response") or ("pump.response" in table and "(sampled)")
+    if RESPONSE_TIME in table and named:
+        raise CaseError(f"unknowns.{RESPONSE_TIME}", table[RESPONSE_TIME],
+                        f"unset when the robot names a pump response file (pump.response = {named!r})",
+                        hint="the file's τ_on, τ_off replace the fallback response time in every sample: "
+                             "sample the one or the other")
     return IdentifySpec(robot_raw, str(robot.parent), search, claims, unknowns, source)
 
 
@@ -271,6 +279,41 @@ def _runs_needed(claims) -> list:
     return out
 
 
+def claim_voltages(claims) -> dict:
+    """{claims key: (voltage [kV], what needs it)} of every drive voltage the checked claims and the screens use."""
+    c = claims
+    uses = ["screens"] + [n for n in ("peak", "sway", "steady", "response") if getattr(c, f"check_{n}")]
+    out = {"claims.voltage_kV": (c.voltage_kV, ", ".join(uses))}
+    if c.check_continuous:
+        out["claims.continuous_voltage_kV"] = (c.continuous_voltage_kV, "continuous")
+    if c.check_fill:
+        out["claims.fill_voltage_kV"] = (c.fill_voltage_kV, "fill")
+    return out
+
+
+def check_claim_voltages(params, claims) -> None:
+    """CaseError naming the claims' voltages a pump curve cannot give (above its last row without
+    ``pump.extrapolate``), the curve's range and what needs each voltage; nothing for a curve without a range
+    (eq. 8) or one that may be extrapolated."""
+    curve = params.pump.curve
+    check = getattr(curve, "check_voltage", None)
+    if check is None:
+        return
+    bad = []
+    for key, (v, what) in claim_voltages(claims).items():
+        try:
+            check(v * KV)
+        except CaseError:
+            bad.append(f"{key} = {v:g} kV ({what})")
+    if bad:
+        lo, hi = curve.voltage_range
+        raise CaseError("identify claim voltages", "; ".join(bad),
+                        f"voltages within the pump curve's range 0-{hi / KV:g} kV (rows {lo / KV:g}-{hi / KV:g} kV, "
+                        f"{curve.source})",
+                        hint="extend the pump curve, set pump.extrapolate = 'constant', 'linear' or 'fit' in the "
+                             "robot, lower those claims' voltages or leave the claims out (claims.check_*)")
+
+
 def _verdict(ok: bool, value, violation: float) -> dict:
     return {"ok": bool(ok), "value": value, "violation": 0.0 if ok else float(max(violation, 1e-12))}
 
@@ -295,6 +338,27 @@ def fill_claim(params, claims) -> dict:
     return _verdict(ok, best, violation)
 
 
+def peak_claim(sweep: list, claims) -> dict:
+    """Fig. 9a on the duty sweep's run summaries ``sweep`` (one per ``_duties(claims)``): the fastest duty within
+    peak_duty ± peak_duty_tolerance, the last duty at least fall_after_peak_min slower, and the fastest duty
+    rolling (regime 'roll') at no less than peak_speed_fraction × steady_speed_rad_s (a creep of a few 0.01 rad/s
+    with a maximum at 70 % is no peak of rolling)."""
+    c = claims
+    duties = _duties(c)
+    speeds = [r["steady_angular_velocity_rad_s"] for r in sweep]
+    k = int(np.argmax(speeds))
+    fall = (speeds[k] - speeds[-1]) / speeds[k] if speeds[k] > 0 else 0.0
+    off = abs(duties[k] - c.peak_duty)
+    need = c.peak_speed_fraction * c.steady_speed_rad_s
+    rolls = sweep[k]["regime"] == "roll" and speeds[k] >= need
+    ok = speeds[k] > 0 and off <= c.peak_duty_tolerance + 1e-9 and fall >= c.fall_after_peak_min and rolls
+    viol = (max(0.0, off - c.peak_duty_tolerance) / max(c.peak_duty_tolerance, 1e-3)
+            + max(0.0, c.fall_after_peak_min - fall) / max(c.fall_after_peak_min, 1e-3)
+            + (0.0 if rolls else max(0.0, need - speeds[k]) / max(need, 1e-3) + (sweep[k]["regime"] != "roll")))
+    return _verdict(ok, {"best_duty": duties[k], "fall_after_peak_fraction": fall, "speed_rad_s": speeds[k],
+                         "regime": sweep[k]["regime"], "speed_min_rad_s": need}, viol)
+
+
 def evaluate(raw: dict, base_dir: str, claims: ClaimsSection, duration: float, rtol: float,
              output_rate: float = 100.0, method: str = "auto") -> dict:
     """Screens, runs and claim verdicts of one robot (raw case dict)."""
@@ -307,6 +371,7 @@ def evaluate(raw: dict, base_dir: str, claims: ClaimsSection, duration: float, r
 
     try:
         params = params_from_dict(raw, base_dir=base_dir)
+        check_claim_voltages(params, claims)
         scr = screens(params, claims)
     except CaseError as exc:
         return {"valid": False, "error": str(exc), "claims": {c: _verdict(False, None, 1.0) for c in CLAIMS}}
@@ -333,15 +398,7 @@ def evaluate(raw: dict, base_dir: str, claims: ClaimsSection, duration: float, r
         return runs.get(label, stuck)
 
     if c.check_peak:
-        duties = _duties(c)
-        speeds = [run(f"duty_{d:g}")["steady_angular_velocity_rad_s"] for d in duties]
-        k = int(np.argmax(speeds))
-        fall = (speeds[k] - speeds[-1]) / speeds[k] if speeds[k] > 0 else 0.0
-        off = abs(duties[k] - c.peak_duty)
-        ok = speeds[k] > 0 and off <= c.peak_duty_tolerance + 1e-9 and fall >= c.fall_after_peak_min
-        viol = (max(0.0, off - c.peak_duty_tolerance) / max(c.peak_duty_tolerance, 1e-3)
-                + max(0.0, c.fall_after_peak_min - fall) / max(c.fall_after_peak_min, 1e-3))
-        verdicts["peak"] = _verdict(ok, {"best_duty": duties[k], "fall_after_peak_fraction": fall}, viol)
+        verdicts["peak"] = peak_claim([run(f"duty_{d:g}") for d in _duties(c)], c)
     if c.check_sway:
         r = run(f"duty_{c.sway_duty:g}")
         sway = r["sway_peak_to_peak_deg"]
@@ -374,7 +431,10 @@ def evaluate(raw: dict, base_dir: str, claims: ClaimsSection, duration: float, r
                                           max(0.0, 1.0 - w / params.classifier.roll_speed))
     if c.check_fill:
         verdicts["fill"] = fill_claim(params, c)
-    return {"valid": True, "screens": scr, "claims": verdicts, "runs": runs}
+    from rom.pump_report import response_summary
+
+    return {"valid": True, "screens": scr, "claims": verdicts, "runs": runs,
+            "pump_response": response_summary(params)["pump_response"]}
 
 
 def pump_files(raw: dict, base_dir: str, memo: dict | None = None) -> dict:
@@ -457,6 +517,7 @@ def analyse(results: list, spec: IdentifySpec) -> dict:
         joint &= ok[c]
     frac = {c: (float(ok[c].mean()) if n else 0.0) for c in names}
     out = {"samples": len(results), "valid_samples": n, "invalid_samples": len(results) - n,
+           "invalid_reasons": invalid_reasons(results),
            "claims_checked": names, "feasible_fraction": frac,
            "feasible_count": {c: int(ok[c].sum()) for c in names},
            "joint_fraction": float(joint.mean()) if n else 0.0, "joint_count": int(joint.sum())}
@@ -468,6 +529,12 @@ def analyse(results: list, spec: IdentifySpec) -> dict:
         out["best_compromise"] = {"values": b["values"], "claims_met": int(met[best]),
                                   "total_violation": float(viol[best]),
                                   "claims": b["claims"], "screens": b.get("screens")}
+    if any(u.key == RESPONSE_TIME for u in spec.unknowns):
+        unused = sum(1 for r in valid if str(r.get("pump_response", "")).startswith("file "))
+        out["sampled_response_time_unused"] = {
+            "samples": unused,
+            "note": f"{RESPONSE_TIME} is sampled but {unused} of {n} valid samples read a pump response file "
+                    "(beside the pump curve), whose times replace it" if unused else None}
     out["conflicts"] = conflicts(valid, ok, names, spec.unknowns)
     out["never_met_together"] = [[a, b] for i, a in enumerate(names) for b in names[i + 1:]
                                  if ok[a].any() and ok[b].any() and not (ok[a] & ok[b]).any()]
@@ -481,6 +548,31 @@ def analyse(results: list, spec: IdentifySpec) -> dict:
                           "median_flow_ratio": _median([s.get("flow_ratio") for s in scr]),
                           "median_over_the_top_ratio": _median([s.get("over_the_top_ratio") for s in scr])}
     return out
+
+
+#: the most frequent reasons for invalid samples reported in the summary
+MAX_REASONS = 5
+
+
+def invalid_reasons(results: list) -> list:
+    """[{"reason": error text, "samples": count}, ...] of the invalid samples, most frequent first (at most
+    MAX_REASONS)."""
+    from collections import Counter
+
+    counts = Counter(str(r.get("error") or "unknown") for r in results if not r.get("valid"))
+    return [{"reason": k, "samples": c} for k, c in counts.most_common(MAX_REASONS)]
+
+
+def require_valid(summary: dict) -> None:
+    """CaseError when no sample is valid (``analyse``'s summary): the search has nothing to say, and the reason
+    (the most frequent sample error, e.g. the claims' voltages beyond the pump curve) belongs on the screen, not
+    only in the per-sample records."""
+    if summary["samples"] and not summary["valid_samples"]:
+        top = summary["invalid_reasons"][0]
+        raise CaseError("ring identify", f"0 of {summary['samples']} samples valid",
+                        "at least one valid sample",
+                        hint=f"{top['samples']} of {summary['samples']}: {top['reason']}; every sample's error is "
+                             "in samples.csv (column error)")
 
 
 def _median(xs):
@@ -540,7 +632,7 @@ def sample_rows(results: list, spec: IdentifySpec) -> list:
     names = checked_claims(spec.claims)
     rows = []
     for i, r in enumerate(results):
-        row = {"sample": i, "valid": r.get("valid", False)}
+        row = {"sample": i, "valid": r.get("valid", False), "error": r.get("error") or ""}
         row.update(r.get("values", {}))
         for c in names:
             v = r["claims"][c]
@@ -595,13 +687,28 @@ def robot_toml(raw: dict, base_dir: str, header: str = "") -> str:
     return "\n".join(lines) + "\n"
 
 
+def robot_pump_model(spec: IdentifySpec) -> dict | None:
+    """``rom.pump_report.pump_model_summary`` of the robot before sampling (unknowns such as pump.table or
+    pump.characteristic may change it per sample); None when that robot does not load on its own."""
+    from rom.params import params_from_dict
+    from rom.pump_report import pump_model_summary
+
+    try:
+        params = params_from_dict(spec.robot_raw, base_dir=spec.robot_dir)
+    except CaseError:
+        return None
+    return {**pump_model_summary(params), "of": "the robot before sampling"}
+
+
 #: at most this many accepted samples are also written as robot case files
 MAX_CASE_FILES = 100
 
 
 def run_identify(spec: IdentifySpec, out_dir, samples: int | None = None, workers: int | None = None,
-                 scheduler=None, progress: bool = True, stream=None) -> dict:
-    """Screens and the sampled search through ehdflow.sweep; writes identify.json, samples.csv, accepted.csv."""
+                 scheduler=None, progress: bool = True, stream=None, need_valid: bool = True) -> dict:
+    """Screens and the sampled search through ehdflow.sweep; writes identify.json, samples.csv, accepted.csv.
+
+    ``need_valid``: after writing them, a CaseError when no sample is valid (``require_valid``)."""
     from ehdflow.io.atomic import write_json_atomic, write_text_atomic
     from ehdflow.sweep import failure_text, run_sweep
 
@@ -619,6 +726,12 @@ def run_identify(spec: IdentifySpec, out_dir, samples: int | None = None, worker
             results.append({"valid": False, "error": err, "values": t.payload["values"],
                             "claims": {c: _verdict(False, None, 1.0) for c in CLAIMS}})
     summary = analyse(results, spec)
+    summary["pump"] = robot_pump_model(spec)
+    unused = summary.get("sampled_response_time_unused") or {}
+    if unused.get("samples"):
+        import warnings
+
+        warnings.warn(f"ring identify: {unused['note']}", UserWarning, stacklevel=2)
     summary["computed"] = len(sweep.computed)
     summary["cached"] = len(sweep.cached)
     summary["failed"] = len(sweep.failures)
@@ -644,4 +757,6 @@ def run_identify(spec: IdentifySpec, out_dir, samples: int | None = None, worker
     config = {k: doc[k] for k in ("source", "robot_dir", "search", "claims", "unknowns")}
     config["samples"] = len(values)
     write_json_atomic(out / "identify.json", with_metadata(doc, config, tool="ehdflow ring identify"))
+    if need_valid:
+        require_valid(summary)
     return summary

@@ -25,6 +25,7 @@ from rom.dynamics import PumpFlowWarning, RingModel, simulate
 from rom.metrics import REGIMES, thresholds_summary
 from rom.metrics import classify as classify_motion
 from rom.published import angular_velocity_eq17
+from rom.pump_report import extrapolation_summary, pump_model_summary, response_summary
 from rom.statics import static_lift, threshold_voltage
 
 
@@ -60,6 +61,14 @@ def pump_flow_summary(params, res, voltage) -> dict:
     return {"pump_free_flow_mL_min": q0, "relative_flow_over_pump_free_flow": ratio,
             "pump_flow_exceeded": None if ratio is None else bool(ratio > 1.0 + 1e-6),
             "pump_flow_limited": bool(getattr(curve, "flow_limited", False))}
+
+
+def pump_summary(params) -> dict:
+    """What drives the ring, for every study's summary (``"pump"``): the pump model and why (``model``,
+    ``characteristic``, ``reason``, ``curve``), the pump's response and where it comes from, and the curve's use
+    beyond its last row (``extrapolation``; ``rom.pump_report``)."""
+    return {**pump_model_summary(params), **response_summary(params),
+            "extrapolation": extrapolation_summary(params.pump.curve)}
 
 
 def _run(params, voltage, frequency, duty, duration, model=None):
@@ -140,7 +149,7 @@ def duty_sweep(params, out_dir, voltage=4.5e3, frequency=5.0, duties=None, durat
                "angular_velocity_at_70pct_rad_s": float(np.interp(0.7, duties, speeds)),
                "fall_after_peak_fraction": float((best - speeds[-1]) / best) if best > 0 else 0.0,
                "time_to_90pct_s": motions[k].time_to_90pct, "time_to_target_s": motions[k].time_to_target,
-               "classifier": thresholds_summary(params.classifier),
+               "classifier": thresholds_summary(params.classifier), "pump": pump_summary(params),
                "points": [{"duty": float(d), **m.summary()} for d, m in zip(duties, motions)]}
     warn_flow("duty-sweep", flows)
     write_meta(out / "duty_sweep.json", params, "duty-sweep",
@@ -177,7 +186,7 @@ def time_response(params, out_dir, voltage=4.5e3, frequency=5.0, duty=0.7, durat
     summary = {**mo.summary(),
                "slug_angle_peak_to_peak_deg": float(np.degrees(np.ptp(res.psi[len(t) // 2:]))),
                "mode_switches": res.switches, "classifier": thresholds_summary(params.classifier),
-               **pump_flow_summary(params, res, voltage)}
+               **pump_flow_summary(params, res, voltage), "pump": pump_summary(params)}
     write_meta(out / f"{name}.json", params, name,
                {"voltage_V": voltage, "frequency_Hz": frequency, "duty": duty,
                 "duration_s": duration}, summary)
@@ -227,6 +236,7 @@ def regime_map(params, out_dir, voltages=None, duties=None, frequency=5.0, durat
     save_figure(fig, out / "regime_map.png", bbox_inches="tight")
     summary = {k: int(np.sum(grid == c)) for k, c in code.items()}
     summary["classifier"] = thresholds_summary(params.classifier)
+    summary["pump"] = pump_summary(params)
     warn_flow("regime-map", flows)
     write_meta(out / "regime_map.json", params, "regime-map",
                {"frequency_Hz": frequency, "duration_s": duration}, summary)
@@ -242,9 +252,35 @@ def fill_configurations(params) -> dict:
             "arc_R2_25mm": replace(params, electrodes=arc, ring=big)}
 
 
+#: the lift-vs-voltage panel of the fill sweep spans 0 to this voltage [V] (Fig. 7 of the paper) ...
+LIFT_PANEL_MAX_V = 5e3
+#: ... in this many voltages
+LIFT_PANEL_POINTS = 26
+
+
+def lift_panel_range(params, voltage: float) -> dict:
+    """The voltages [V] of the fill sweep's lift-vs-voltage panel and why: 0 to Fig. 7's 5 kV, cut at the last
+    row of a pump curve that may not be extrapolated (``pump.extrapolate = 'none'``), and never below the
+    sweep's own ``voltage`` [V] (which has been checked against the curve already).
+
+    Returns ``{"voltages_V": array, "voltage_range_kV": [0, top], "range_from": text}``.
+    """
+    curve = params.pump.curve
+    top, why = LIFT_PANEL_MAX_V, f"0-{LIFT_PANEL_MAX_V / KV:g} kV (Fig. 7)"
+    if getattr(curve, "extrapolation", "constant") == "none" and hasattr(curve, "voltage_range"):
+        last = curve.voltage_range[1]
+        if last < top:
+            top, why = last, f"the pump curve's range 0-{last / KV:g} kV (no extrapolation; Fig. 7 spans 0-5 kV)"
+    if abs(voltage) > top:
+        top, why = abs(voltage), f"0 to the sweep's voltage {abs(voltage) / KV:g} kV"
+    return {"voltages_V": np.linspace(0.0, top, LIFT_PANEL_POINTS), "voltage_range_kV": [0.0, top / KV],
+            "range_from": why}
+
+
 def fill_sweep(params, out_dir, volumes_mL=None, voltage=5e3, curve_volumes_mL=(0.9, 1.2, 1.5), progress=None):
-    """Static lift of the slug's centre of mass vs fill volume (Fig. 7); ``progress(done, total, text)`` after
-    each configuration."""
+    """Static lift of the slug's centre of mass vs fill volume (Fig. 7) at ``voltage`` [V], and the lift vs voltage
+    of ``curve_volumes_mL`` over ``lift_panel_range`` (reported in the summary as ``lift_vs_voltage``);
+    ``progress(done, total, text)`` after each configuration."""
     volumes = np.linspace(0.3, 1.6, 27) if volumes_mL is None else np.asarray(volumes_mL)
     configs = fill_configurations(params)
     cols = {"volume_mL": volumes}
@@ -264,7 +300,8 @@ def fill_sweep(params, out_dir, volumes_mL=None, voltage=5e3, curve_volumes_mL=(
             progress(len(summary), len(configs), f"configurations, {name}")
     out = Path(out_dir)
     write_csv(out / "fill_sweep.csv", cols)
-    vs = np.linspace(0.0, 5e3, 26)
+    panel = lift_panel_range(params, voltage)
+    vs = panel["voltages_V"]
     curve_cols = {"voltage_kV": vs / KV}
     fig, axes = new_figure(1, 2, figsize=(11, 4))
     for name in configs:
@@ -277,9 +314,12 @@ def fill_sweep(params, out_dir, volumes_mL=None, voltage=5e3, curve_volumes_mL=(
             curve_cols[f"lift_{name}_{vol:g}mL_mm"] = lift
             if name == "arc_R2_25mm":
                 axes[1].plot(vs / KV, lift, label=f"{vol:g} mL ({series_label(name)})")
-    axes[1].set(xlabel="voltage [kV]", ylabel="CoM lift [mm]")
+    axes[1].set(xlabel="voltage [kV]", ylabel="CoM lift [mm]", title=f"range: {panel['range_from']}")
     outside_legend(axes[1])
     write_csv(out / "fill_lift_vs_voltage.csv", curve_cols)
     save_figure(fig, out / "fill_sweep.png", bbox_inches="tight")
+    summary["lift_vs_voltage"] = {"voltage_range_kV": panel["voltage_range_kV"], "range_from": panel["range_from"],
+                                  "volumes_mL": [float(v) for v in curve_volumes_mL]}
+    summary["pump"] = pump_summary(params)
     write_meta(out / "fill_sweep.json", params, "fill-sweep", {"voltage_V": voltage}, summary)
     return summary

@@ -51,7 +51,8 @@ def _common(p, command: str):
                         "voltage_kV,pressure_Pa,flow_rate_mL_min CSV (pairs from pump.curve_pairs)")
     p.add_argument("--extrapolate", default=None, choices=EXTRAPOLATIONS,
                    help="a drive outside the pump curve's voltage range: none (error, default pump.extrapolate), "
-                        "constant or linear")
+                        "constant (last row), linear (last segment) or fit (least-squares a V^2 + b V through the "
+                        "origin on the curve's rows, pressure and flow; the summary gives the coefficients)")
     p.add_argument("--pump-response", default=None, metavar="JSON",
                    help="pump_response.json of `ehdflow ring pump-response` (default: pump.response, or the one "
                         "beside the pump curve; else the fallback pump.response_time_ms)")
@@ -62,10 +63,36 @@ def _common(p, command: str):
 
 
 def _load(ns):
-    from rom.params import load_params
+    """The robot of ``--params`` with the pump options; a note on stderr when a response file replaces the robot's
+    fallback response time (``rom.pump_report``). The pump model and why are in the summary and the progress lines
+    (``_progress``), not in a line of their own: a command that fails prints one line only."""
+    import sys
 
-    return load_params(ns.params, pump_table=ns.pump_table,
-                       pump_options={"extrapolate": ns.extrapolate, "response": ns.pump_response})
+    from rom.params import load_params
+    from rom.pump_report import response_summary
+
+    params = load_params(ns.params, pump_table=ns.pump_table,
+                         pump_options={"extrapolate": ns.extrapolate, "response": ns.pump_response})
+    note = response_summary(params)["pump_response_note"]
+    if note:
+        print(f"NOTE: {note}", file=sys.stderr)
+    return params
+
+
+def _progress(ns, params, label: str):
+    """The progress callback of ``label`` (None with ``--quiet``), each line's item tagged with the pump model:
+    ``ring duty-sweep: 3/19 duties, 15 % [ideal source] | ...``."""
+    from rom.pump_report import pump_model_summary
+
+    step = progress_for(ns, label)
+    if step is None:
+        return None
+    tag = f"[{pump_model_summary(params)['model']}]"
+
+    def progress(done: int, total: int, text: str = "") -> None:
+        step(done, total, f"{text} {tag}" if text else tag)
+
+    return progress
 
 
 def _check_table(ns, params, voltages) -> None:
@@ -166,7 +193,7 @@ def _duty_sweep(ns) -> int:
     dur = _duration("--duration-s", ns.duration_s, p)
     _periods("--frequency-Hz", f, dur, 0.5, p)
     _check_table(ns, p, [v])
-    return _report(studies.duty_sweep(p, ns.out, v, f, duties, dur, progress=progress_for(ns, "ring duty-sweep")), ns)
+    return _report(studies.duty_sweep(p, ns.out, v, f, duties, dur, progress=_progress(ns, p, "ring duty-sweep")), ns)
 
 
 def _regime_map(ns) -> int:
@@ -185,7 +212,7 @@ def _regime_map(ns) -> int:
     _periods("--frequency-Hz", f, dur, 0.5, p)
     _check_table(ns, p, [v0 * KV, v1 * KV])
     return _report(studies.regime_map(p, ns.out, np.linspace(v0, v1, nv) * KV, np.linspace(d0, d1, nd), f, dur,
-                                      progress=progress_for(ns, "ring regime-map")), ns)
+                                      progress=_progress(ns, p, "ring regime-map")), ns)
 
 
 def _fill_sweep(ns) -> int:
@@ -200,7 +227,7 @@ def _fill_sweep(ns) -> int:
     vols = np.linspace(v0, v1, _count("--volumes-mL N", n))
     v = _arg("--voltage-kV", "drive", "voltage_kV", ns.voltage_kV) * KV
     _check_table(ns, p, [v])
-    return _report(studies.fill_sweep(p, ns.out, vols, v, progress=progress_for(ns, "ring fill-sweep")), ns)
+    return _report(studies.fill_sweep(p, ns.out, vols, v, progress=_progress(ns, p, "ring fill-sweep")), ns)
 
 
 def _identify(ns) -> int:

@@ -21,7 +21,7 @@ PAPER_ROBOT_FILE = "cases/ring/paper_robot.toml"
 
 LAYOUTS = ("uniform", "arc")
 PUMP_SOURCES = ("polynomial", "table")
-EXTRAPOLATIONS = ("none", "constant", "linear")
+EXTRAPOLATIONS = ("none", "constant", "linear", "fit")
 CHARACTERISTICS = ("auto", "characteristic", "ideal")
 #: units eq. 9 may be read in, as multiples of mL/min
 FLOW_UNITS = {"mL/min": 1.0, "uL/min": 1e-3, "mL/s": 60.0, "uL/s": 0.06}
@@ -101,7 +101,8 @@ class RingPumpSection:
                                        "scaled to it (instead of pressure_scale)", lo=0.0, hi=1e9)
     extrapolate: str = meta("none", choices=EXTRAPOLATIONS,
                             doc="a drive outside the pump curve's voltage range: 'none' is an error, 'constant' "
-                            "holds the nearest row, 'linear' extends the end segment")
+                            "holds the nearest row, 'linear' extends the end segment, 'fit' the least-squares "
+                            "a V² + b V through the origin on the curve's rows (pressure and flow)")
     characteristic: str = meta("auto", choices=CHARACTERISTICS,
                                doc="'auto': a pump-curve file's Δp–Q characteristic (its Δp(Q) table, else the "
                                "line through Δp₀ and Q₀) limits the flow, the polynomial is an ideal source; "
@@ -221,6 +222,9 @@ class ClaimsSection:
     peak_duty_tolerance: float = meta(0.1, doc="accepted distance from peak_duty", lo=0.0, hi=1.0)
     fall_after_peak_min: float = meta(0.1, doc="the last duty's speed at least this fraction below the peak",
                                       lo=0.0, hi=1.0)
+    peak_speed_fraction: float = meta(0.5, doc="the fastest duty must roll (regime 'roll') at least this fraction "
+                                      "of steady_speed_rad_s (the paper's 0.8 rad/s at the 70 % peak, Fig. 9c): "
+                                      "0.5 asks 0.4 rad/s", lo=0.0, hi=1.0)
     check_sway: bool = meta(True, doc="Fig. 9b: visible sway (regime 'sway') at sway_duty")
     sway_duty: float = meta(0.5, doc="duty of the sway claim", lo=0.0, hi=1.0)
     sway_min_deg: float = meta(0.5, "deg", "smallest peak-to-peak ring rocking accepted as the visible sway",

@@ -174,7 +174,10 @@ def _ring(out: Path, table: Path, quick: bool, log, step=None):
     from rom.studies import duty_sweep, fill_sweep, sway, time_response
 
     log("[4/5] ring model driven by the calibrated ehdflow pump curve")
+    from rom.pump_report import pump_model_line
+
     params = load_params(None, pump_table=table)
+    log(f"      {pump_model_line(params)}")
     d = out / "ring"
     duties = np.linspace(0.1, 0.9, 9) if quick else None
     step = step or (lambda label: None)
@@ -209,7 +212,8 @@ def _identify(out: Path, pump_file, samples: int, workers, log, progress: bool):
                        s.method)
     summary = None
     if samples:
-        summary = run_identify(spec, out / "identify", samples=samples, workers=workers, progress=progress)
+        summary = run_identify(spec, out / "identify", samples=samples, workers=workers, progress=progress,
+                               need_valid=False)   # identify.json says why (summary.invalid_reasons)
     return spec, nominal, summary
 
 
@@ -218,7 +222,8 @@ def claim_statement(name: str, c) -> str:
     at = f"{c.voltage_kV:g} kV, {c.frequency_Hz:g} Hz"
     return {
         "peak": f"fastest at {100 * c.peak_duty:.0f} ± {100 * c.peak_duty_tolerance:.0f} % duty, at least "
-                f"{100 * c.fall_after_peak_min:.0f} % slower at {100 * c.duty_last:.0f} % ({at})",
+                f"{100 * c.fall_after_peak_min:.0f} % slower at {100 * c.duty_last:.0f} %, rolling at the peak at "
+                f"least {c.peak_speed_fraction * c.steady_speed_rad_s:g} rad/s ({at})",
         "sway": f"sways at {100 * c.sway_duty:.0f} % duty, at least {c.sway_min_deg:g} deg peak to peak ({at})",
         "steady": f"settles at {c.steady_speed_rad_s:g} ± {c.steady_speed_tolerance_rad_s:g} rad/s at "
                   f"{100 * c.steady_duty:.0f} % ({at})",
