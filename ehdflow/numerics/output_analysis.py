@@ -1,0 +1,214 @@
+"""The mean of a simulated time series and its confidence interval: burn-in, batch means, status.
+
+Plain NumPy/SciPy on an equally weighted series y₁ … y_n (the time average passes the means of equal
+time bins); no solver. ``estimate_mean`` does, in this order:
+
+1. **Burn-in by MSER** (Marginal Standard Error Rule, White 1997; MSER-5 with ``mser_batch`` = 5): the
+   series is cut into batches of ``mser_batch`` observations z₁ … z_k, and the number d of leading
+   batches dropped minimises  MSER(d) = Σ_{j>d} (z_j − z̄_d)² / (k − d)²  over d ≤ k/2 (the rule is not
+   trusted past half the data). A minimum on that edge means the transient may not be over: the second half
+   is kept and the trend test below decides. At least ``min_truncation`` observations are dropped anyway.
+2. **Units**: what is left is cut into whole units of ``unit`` observations (a unit is a window of the time
+   average, whose length spans whole periods of the leading mode, so a unit mean cancels that oscillation),
+   the incomplete unit at the start dropped too.
+3. **Batch size**: b = ``max_batches`` batches (Schmeiser 1982: 10–30 batches), and at least ⌈3 τ̂⌉ units a
+   batch, τ̂ the integrated autocorrelation time of the unit means (Geyer's initial positive sequence, on
+   the detrended unit means). While the lag-1 autocorrelation r₁ of the batch means exceeds z₀.₉₅/√b
+   (one-sided 5 % test of independence), the batch size doubles. Fewer than ``min_batches`` batches:
+   ``too_short``.
+4. **Interval**: mean ± t_{(1+c)/2, b−1} s_b/√b (Student t, s_b the standard deviation of the b batch
+   means, c the confidence). ``effective_samples`` = b s_y²/s_b², the number of independent observations with
+   the same standard error (n for an uncorrelated series).
+5. **Drift**: the ordinary least-squares slope of the batch means against their index, two-sided t test
+   with b − 2 degrees of freedom: ``drifting`` when it is significant at the stated confidence *and* the
+   fitted change over the analysed span exceeds the target half-width ``rel_target``·|mean| (a drift that
+   moves the mean by less than the precision asked for is not one that matters; a deterministic limit cycle's
+   round-off drift is significant but tiny).
+
+The status is ``converged`` (half-width ≤ ``rel_target``·|mean|), ``imprecise`` (a valid interval, wider
+than the target), ``drifting`` or ``too_short``; only ``converged`` is converged.
+
+References: K. P. White Jr., "An effective truncation heuristic for bias reduction in simulation output",
+Simulation 69 (1997) 323–334; B. Schmeiser, "Batch size effects in the analysis of simulation output",
+Operations Research 30 (1982) 556–568; A. M. Law and W. D. Kelton, Simulation Modeling and Analysis
+(batch means, ch. 9); C. J. Geyer, "Practical Markov chain Monte Carlo", Statistical Science 7 (1992) 473–483.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import stats
+
+STATUSES = ("converged", "imprecise", "drifting", "too_short")
+MIN_BATCHES = 10        # Schmeiser (1982): 10-30 batches
+MAX_BATCHES = 30
+TAU_FACTOR = 3.0        # units a batch per integrated autocorrelation time of the unit means
+LAG1_LEVEL = 0.05       # one-sided level of the lag-1 independence test of the batch means
+
+
+@dataclass(frozen=True)
+class MeanEstimate:
+    """The mean of a series after its burn-in, the half-width of its interval at ``confidence`` and the status.
+
+    ``truncated``: observations dropped as burn-in; ``batches``, ``batch_size`` (observations a batch);
+    ``half_width_95``: the 95 % half-width from the same batch means (whatever ``confidence``);
+    ``lag1``: lag-1 autocorrelation of the batch means; ``trend_p``: p-value of their slope."""
+
+    mean: float
+    half_width: float
+    confidence: float
+    status: str
+    truncated: int
+    used: int
+    batches: int
+    batch_size: int
+    effective_samples: float
+    half_width_95: float
+    lag1: float = float("nan")
+    trend_p: float = float("nan")
+    mser_edge: bool = False
+
+    @property
+    def converged(self) -> bool:
+        return self.status == "converged"
+
+    @property
+    def relative_half_width(self) -> float:
+        return abs(self.half_width / self.mean) if self.mean else float("inf")
+
+
+def mser_truncation(y, batch: int = 5) -> tuple:
+    """(d, edge): the observations to drop as burn-in by MSER-``batch`` (White 1997), a multiple of ``batch``,
+    searched over the first half of the batches; ``edge`` True when the minimum is on that half's edge (the
+    transient may last longer)."""
+    y = np.asarray(y, float)
+    k = y.size // batch
+    if k < 4:
+        return 0, False
+    z = y[:k * batch].reshape(k, batch).mean(axis=1)
+    d_max = k // 2
+    tail = z[::-1]                                    # running sums from the end: the batches after d
+    m = np.arange(1, k + 1)
+    s1, s2 = np.cumsum(tail), np.cumsum(tail * tail)
+    ss = s2 - s1 * s1 / m                              # Σ (z − z̄)² of the last m batches
+    mser = (ss / (m * m))[::-1]                        # index d: the batches d … k−1, k − d of them
+    d = int(np.argmin(mser[:d_max + 1]))
+    return d * batch, d == d_max and mser[d_max] < mser[0]
+
+
+def integrated_time(x) -> float:
+    """Integrated autocorrelation time τ = 1 + 2 Σ ρ_k of ``x`` (Geyer's initial positive sequence: the
+    sums ρ_{2j} + ρ_{2j+1} up to the first non-positive one); 1 for fewer than 4 values or no variance."""
+    x = np.asarray(x, float)
+    n = x.size
+    if n < 4:
+        return 1.0
+    x = x - x.mean()
+    c0 = float(x @ x) / n
+    if c0 <= 0.0:
+        return 1.0
+    f = np.fft.rfft(x, 2 * n)
+    acov = np.fft.irfft(f * np.conj(f))[:n] / n
+    rho = acov / c0
+    tau = -1.0                                          # 1 + 2 Σ_{k≥1} ρ_k = −1 + 2 Σ_{j} (ρ_2j + ρ_2j+1)
+    for j in range(n // 2):
+        g = rho[2 * j] + rho[2 * j + 1]
+        if g <= 0.0:
+            break
+        tau += 2.0 * g
+    return max(tau, 1.0)
+
+
+def _lag1(z) -> float:
+    z = np.asarray(z, float) - np.mean(z)
+    den = float(z @ z)
+    return float(z[:-1] @ z[1:]) / den if den > 0.0 else 0.0
+
+
+def _detrend(z) -> tuple:
+    """(residuals, slope per value) of the least-squares line through ``z`` (exact zeros for a constant)."""
+    i = np.arange(z.size) - (z.size - 1) / 2.0
+    c = z - z.mean()
+    slope = float(i @ c) / float(i @ i)
+    return c - slope * i, slope
+
+
+def _trend(z) -> tuple:
+    """(slope per batch, two-sided p-value) of the least-squares line through ``z``."""
+    b = z.size
+    i = np.arange(b) - (b - 1) / 2.0
+    resid, slope = _detrend(z)
+    sxx = float(i @ i)
+    s2 = float(resid @ resid) / (b - 2)
+    if s2 <= 0.0:
+        return slope, 0.0 if slope != 0.0 else 1.0
+    t = slope / math.sqrt(s2 / sxx)
+    return slope, float(2.0 * stats.t.sf(abs(t), b - 2))
+
+
+def _unit_means(y, unit):
+    n = (y.size // unit) * unit
+    start = y.size - n                                  # the incomplete unit at the start is dropped
+    return y[start:].reshape(-1, unit).mean(axis=1), start
+
+
+def estimate_mean(y, confidence: float = 0.95, rel_target: float = 0.05, unit: int = 1, mser_batch: int = 5,
+                  min_truncation: int = 0, min_batches: int = MIN_BATCHES,
+                  max_batches: int = MAX_BATCHES) -> MeanEstimate:
+    """The mean of the equally weighted series ``y`` after its MSER burn-in, its interval at ``confidence``
+    from batch means of whole ``unit``s, and its status (module docstring)."""
+    y = np.asarray(y, float)
+    if not 0.0 < confidence < 1.0:
+        raise ValueError(f"confidence {confidence!r}: must lie in (0, 1)")
+    d, edge = mser_truncation(y, mser_batch)
+    d = max(d, int(min_truncation))
+    units, start = _unit_means(y[d:], unit)
+    d += start
+    nan = float("nan")
+
+    def short(mean=nan):
+        return MeanEstimate(mean, float("inf"), confidence, "too_short", d, y.size - d, 0, 0, 0.0,
+                            float("inf"), mser_edge=edge)
+
+    if units.size < min_batches:
+        return short(float(np.mean(y[d:])) if y.size > d else nan)
+    detr, _ = _detrend(units)
+    tau = integrated_time(detr) if np.std(detr) > 1e-12 * np.max(np.abs(units)) else 1.0   # not round-off
+    m = max(math.ceil(units.size / max_batches), math.ceil(TAU_FACTOR * tau), 1)
+    while True:
+        b = units.size // m
+        if b < min_batches:
+            return short(float(units.mean()))
+        z = units[units.size - b * m:].reshape(b, m).mean(axis=1)   # the oldest incomplete batch dropped
+        r1 = _lag1(_detrend(z)[0])                       # a drift is the trend test's, below
+        if r1 <= stats.norm.ppf(1.0 - LAG1_LEVEL) / math.sqrt(b):
+            break
+        m *= 2
+    d = y.size - b * m * unit
+    used = y[d:]
+    mean = float(z.mean())
+    s_b = float(np.std(z, ddof=1))
+    half = float(stats.t.ppf(0.5 + confidence / 2.0, b - 1) * s_b / math.sqrt(b))
+    half95 = float(stats.t.ppf(0.975, b - 1) * s_b / math.sqrt(b))
+    var_y = float(np.var(used, ddof=1))
+    n_eff = float(b * var_y / s_b ** 2) if s_b > 0.0 else float(used.size)
+    slope, p = _trend(z)
+    target = rel_target * abs(mean)
+    if p < 1.0 - confidence and abs(slope) * (b - 1) > target:
+        status = "drifting"
+    elif half <= target:
+        status = "converged"
+    else:
+        status = "imprecise"
+    return MeanEstimate(mean, half, confidence, status, d, used.size, b, m * unit, min(n_eff, float(used.size)),
+                        half95, r1, p, edge)
+
+
+def naive_interval(y, confidence: float = 0.95) -> float:
+    """Half-width of the mean of ``y`` as if its values were independent (t s/√n): the interval that
+    ``estimate_mean`` corrects; too narrow by about √τ on a correlated series."""
+    y = np.asarray(y, float)
+    return float(stats.t.ppf(0.5 + confidence / 2.0, y.size - 1) * np.std(y, ddof=1) / math.sqrt(y.size))
