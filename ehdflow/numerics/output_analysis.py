@@ -11,9 +11,11 @@ time bins); no solver. ``estimate_mean`` does, in this order:
 2. **Units**: what is left is cut into whole units of ``unit`` observations (a unit is a window of the time
    average, whose length spans whole periods of the leading mode, so a unit mean cancels that oscillation),
    the incomplete unit at the start dropped too.
-3. **Batch size**: b = ``max_batches`` batches (Schmeiser 1982: 10–30 batches), and at least ⌈3 τ̂⌉ units a
-   batch, τ̂ the integrated autocorrelation time of the unit means (Geyer's initial positive sequence, on
-   the detrended unit means). While the lag-1 autocorrelation r₁ of the batch means exceeds z₀.₉₅/√b
+3. **Batch size**: at most ``max_batches`` batches (Schmeiser 1982: 10–30 batches), and at least
+   1 + ⌈3 (τ̂ − 1)⌉ units a batch (one for uncorrelated units), τ̂ the integrated autocorrelation time of the
+   unit means (Geyer's initial positive sequence on the detrended unit means, corrected for the bias of
+   autocorrelations about the sample mean; a series whose correlation reaches past a quarter of its length
+   is ``too_short``). While the lag-1 autocorrelation r₁ of the batch means exceeds z₀.₉₅/√b
    (one-sided 5 % test of independence), the batch size doubles. Fewer than ``min_batches`` batches:
    ``too_short``.
 4. **Interval**: mean ± t_{(1+c)/2, b−1} s_b/√b (Student t, s_b the standard deviation of the b batch
@@ -45,7 +47,7 @@ from scipy import stats
 STATUSES = ("converged", "imprecise", "drifting", "too_short")
 MIN_BATCHES = 10        # Schmeiser (1982): 10-30 batches
 MAX_BATCHES = 30
-TAU_FACTOR = 3.0        # units a batch per integrated autocorrelation time of the unit means
+TAU_FACTOR = 3.0        # a batch of 1 + 3 (τ − 1) units, τ the integrated autocorrelation time of the unit means
 LAG1_LEVEL = 0.05       # one-sided level of the lag-1 independence test of the batch means
 
 
@@ -99,9 +101,12 @@ def mser_truncation(y, batch: int = 5) -> tuple:
     return d * batch, d == d_max and mser[d_max] < mser[0]
 
 
-def integrated_time(x) -> float:
+def integrated_time(x, upper: bool = False) -> float:
     """Integrated autocorrelation time τ = 1 + 2 Σ ρ_k of ``x`` (Geyer's initial positive sequence: the
-    sums ρ_{2j} + ρ_{2j+1} up to the first non-positive one); 1 for fewer than 4 values or no variance."""
+    sums ρ_{2j} + ρ_{2j+1} up to the first non-positive one), corrected for the bias of autocorrelations about
+    the sample mean (each low by about τ/n): τ̂/(1 − 2W/n) for the last lag W summed, infinite when 2W ≥ n/2
+    (the series is too short to tell); 1 for fewer than 4 values or no variance. ``upper``: the excess τ − 1
+    raised by one standard error of τ̂, √(2 (2W + 1)/n) relative (Sokal 1997), a conservative batch size."""
     x = np.asarray(x, float)
     n = x.size
     if n < 4:
@@ -113,13 +118,18 @@ def integrated_time(x) -> float:
     f = np.fft.rfft(x, 2 * n)
     acov = np.fft.irfft(f * np.conj(f))[:n] / n
     rho = acov / c0
-    tau = -1.0                                          # 1 + 2 Σ_{k≥1} ρ_k = −1 + 2 Σ_{j} (ρ_2j + ρ_2j+1)
+    tau, lag = -1.0, 0                                  # 1 + 2 Σ_{k≥1} ρ_k = −1 + 2 Σ_{j} (ρ_2j + ρ_2j+1)
     for j in range(n // 2):
         g = rho[2 * j] + rho[2 * j + 1]
         if g <= 0.0:
             break
-        tau += 2.0 * g
-    return max(tau, 1.0)
+        tau, lag = tau + 2.0 * g, 2 * j + 1
+    if 4 * lag >= n:
+        return float("inf")
+    tau = max(tau / (1.0 - 2.0 * lag / n), 1.0)
+    if upper:                                           # one standard error of τ̂ on its excess over 1
+        tau = 1.0 + (tau - 1.0) * (1.0 + math.sqrt(2.0 * (2 * lag + 1) / n))
+    return tau
 
 
 def _lag1(z) -> float:
@@ -176,15 +186,24 @@ def estimate_mean(y, confidence: float = 0.95, rel_target: float = 0.05, unit: i
     if units.size < min_batches:
         return short(float(np.mean(y[d:])) if y.size > d else nan)
     detr, _ = _detrend(units)
-    tau = integrated_time(detr) if np.std(detr) > 1e-12 * np.max(np.abs(units)) else 1.0   # not round-off
-    m = max(math.ceil(units.size / max_batches), math.ceil(TAU_FACTOR * tau), 1)
+    tau = 1.0
+    if np.std(detr) > 1e-12 * np.max(np.abs(units)):                    # not round-off
+        tau = integrated_time(detr, upper=True)
+        # MSER can cut a slow excursion of a short, correlated series as if it were a transient, and the rest
+        # then looks less correlated than the process is: a series (burn-in included) correlated over more
+        # than a quarter of its length is too short to tell the two apart
+        if not np.isfinite(integrated_time(_detrend(_unit_means(y, unit)[0])[0])):
+            tau = float("inf")
+    if not np.isfinite(tau):
+        return short(float(units.mean()))
+    m = max(math.ceil(units.size / max_batches), 1 + math.ceil(TAU_FACTOR * (tau - 1.0)))
     while True:
         b = units.size // m
         if b < min_batches:
             return short(float(units.mean()))
         z = units[units.size - b * m:].reshape(b, m).mean(axis=1)   # the oldest incomplete batch dropped
-        r1 = _lag1(_detrend(z)[0])                       # a drift is the trend test's, below
-        if r1 <= stats.norm.ppf(1.0 - LAG1_LEVEL) / math.sqrt(b):
+        zd = _detrend(z)[0]                              # a drift is the trend test's, below
+        if _lag1(zd) <= stats.norm.ppf(1.0 - LAG1_LEVEL) / math.sqrt(b):
             break
         m *= 2
     d = y.size - b * m * unit
@@ -204,7 +223,7 @@ def estimate_mean(y, confidence: float = 0.95, rel_target: float = 0.05, unit: i
     else:
         status = "imprecise"
     return MeanEstimate(mean, half, confidence, status, d, used.size, b, m * unit, min(n_eff, float(used.size)),
-                        half95, r1, p, edge)
+                        half95, _lag1(zd), p, edge)
 
 
 def naive_interval(y, confidence: float = 0.95) -> float:
