@@ -103,6 +103,17 @@ def test_a_constant_signal_converges_with_a_zero_interval():
     assert r.converged and r.mean == 3.0 and r.half_width == 0.0
 
 
+def test_a_deterministic_approach_to_a_limit_is_bounded_by_its_range():
+    """Window means approaching their limit smoothly (no noise: a limit cycle settling) are correlated over
+    the whole run, so batch means cannot give an interval; every one within half the target gives a bound."""
+    t = np.arange(60)
+    r = estimate_mean(MU + 1e-4 * np.exp(-t / 20.0), mser_batch=1)
+    assert r.converged and r.method == "range" and r.half_width < 1e-4
+    r = estimate_mean(MU + 1.0 * np.exp(-t / 20.0), mser_batch=1)   # 0.12 above its limit: the bound reaches it
+    assert r.converged and abs(r.mean - MU) <= r.half_width <= 0.05 * MU
+    assert estimate_mean(MU + 3.0 * np.exp(-t / 20.0), mser_batch=1).status == "too_short"
+
+
 def test_whole_units_make_the_batches():
     """Batches are made of whole units (windows), so a sine of period ``unit`` averages out in each."""
     n, unit = 6000, 20

@@ -150,7 +150,9 @@ def test_advance_lands_on_the_window_end_and_a_rejected_step_is_repeated():
 def test_time_average_weighs_each_sample_by_its_step():
     """The mean of 1 + x over whole periods of a slowly damped oscillator is 1 up to the decay over the
     windows (1e-3 here); its RMS is that of the decaying cosine. A wrong weighting of the unequal steps
-    (the first steps are 100× shorter) would show in the first window."""
+    (the first steps are 100× shorter) would show in the first window. The window means approach 1
+    smoothly (no noise): MSER keeps the last half of the run, and their range bounds the mean (10 windows,
+    the fewest the statistics take)."""
     omega = 2 * np.pi
     zeta = 1e-3
     sysm = oscillator(omega, zeta)
@@ -158,7 +160,7 @@ def test_time_average_weighs_each_sample_by_its_step():
                                 burn_in=1, min_windows=4, rel_ci=1e-2, dt_max=1.0 / 64, rtol_time=1e-7)
     t = np.linspace(avg.t_start, avg.t_end, 200001)
     exact = 1.0 + oscillator_exact(t, omega, zeta)
-    assert avg.converged and avg.windows == 4
+    assert avg.converged and avg.windows == 10 and avg.status == "converged" and avg.interval_method == "range"
     assert avg.mean == pytest.approx(np.mean(exact), abs=2e-4)
     assert avg.rms == pytest.approx(np.std(exact), rel=2e-3)
     assert abs(avg.mean - 1.0) <= avg.ci95 + 2e-4

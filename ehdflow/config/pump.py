@@ -45,6 +45,14 @@ class PumpSection:
     characteristic_points: int = meta(5, "", "points of the Δp(Q) characteristic per voltage, free and blocked "
                                       "included (two-way: prescribed mean flows Q₀·k/(n−1), plus Q₀/2 when n is "
                                       "even; one-way: the flow solve's equally spaced loads)", lo=3, hi=12)
+    average_rel_interval: float = meta(0.05, "", "relative precision of a time-averaged state (an unstable or "
+                                       "unsteady one): its run stops when the half-width of the interval of its "
+                                       "mean at average_confidence is at most this fraction of the mean's "
+                                       "magnitude, with status converged (else at 42 windows, the first 2 always "
+                                       "burn-in, with status imprecise, drifting or too_short; docs/coupled.md)",
+                                       lo=1e-4, hi=0.5)
+    average_confidence: float = meta(0.95, "", "confidence level of the interval of a time-averaged mean "
+                                     "(batch means, Student t; docs/coupled.md)", lo=0.5, hi=0.999)
     breakdown_margin: float = meta(1.2, "", "required breakdown margin; rows below it are marked", lo=0.0,
                                    hi=100.0, lo_open=True)
 

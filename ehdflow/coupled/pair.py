@@ -104,16 +104,18 @@ class CoupledPair:
     """The coupled pair cell of ``problem`` and ``case`` with the charge ``model`` (it must convect charge)."""
 
     def __init__(self, problem, case, model, solver: str = "auto", stability: bool = True, average: bool = True,
-                 rel_ci: float = 0.02, log=None):
+                 rel_ci: float | None = None, confidence: float | None = None, log=None):
         self.problem, self.case, self.model = problem, case, model
-        self.solver, self.check_stability, self.average, self.rel_ci, self.log = solver, stability, average, rel_ci, log
+        self.solver, self.check_stability, self.average, self.log = solver, stability, average, log
+        self.rel_ci, self.confidence = rel_ci, confidence      # None: the case's [pump] average_* keys
         self.memory = {b: [] for b in self.branches}
         self.system = None
         s = case.solver
         self.tol, self.max_iter = min(s.nonlinear_tol, 1e-8), max(s.max_nonlinear, 40)
 
     # ---- pickling: a stored continuation state is the branches' memory, not the solver objects ----
-    _KEEP = ("memory", "solver", "check_stability", "average", "rel_ci", "tol", "max_iter", "_q0", "_dv")
+    _KEEP = ("memory", "solver", "check_stability", "average", "rel_ci", "confidence", "tol", "max_iter", "_q0",
+             "_dv")
 
     def __getstate__(self):
         return {k: self.__dict__[k] for k in self._KEEP if k in self.__dict__}
@@ -134,6 +136,17 @@ class CoupledPair:
         """Points of the characteristic per voltage (``[pump] characteristic_points``; 3 without a case)."""
         pump = getattr(self.case, "pump", None)
         return int(getattr(pump, "characteristic_points", 3))
+
+    @property
+    def precision(self) -> tuple:
+        """(relative half-width, confidence) a time average is run to: the constructor's, else the case's
+        ``[pump] average_rel_interval`` and ``average_confidence`` (0.05 and 0.95 without a case)."""
+        pump = getattr(self.case, "pump", None)
+        rel = self.rel_ci if getattr(self, "rel_ci", None) is not None else getattr(pump, "average_rel_interval",
+                                                                                    0.05)
+        conf = self.confidence if getattr(self, "confidence", None) is not None \
+            else getattr(pump, "average_confidence", 0.95)
+        return float(rel), float(conf)
 
     @property
     def fractions(self) -> dict:
@@ -474,8 +487,9 @@ class CoupledPair:
         ``freq`` [Hz] growing at ``growth`` [1/s]. A window lasts 2 periods or 4 transit times, whichever is
         longer; for a growing mode that does not oscillate (which drives the state away rather than into a
         limit cycle about it) also at least one growth time 1/growth, at most 40 transit times, so that the
-        two burn-in windows let it grow. The step is at most 1/24 of the period of the fastest growing mode
-        (``fastest`` [Hz]; t_transit/4 when none oscillates)."""
+        two burn-in windows (the least the burn-in is; MSER may find it longer) let it grow. The step is at
+        most 1/24 of the period of the fastest growing mode (``fastest`` [Hz]; t_transit/4 when none
+        oscillates). The run stops at the precision of ``precision`` (``numerics.solvers.bdf.time_average``)."""
         sysm = self.system
         ch = sysm.charge
         tt = ch.transit_time(voltage)
@@ -493,7 +507,8 @@ class CoupledPair:
         unit = "Q [m²/s]" if branch == "free" else "Δp per pair [Pa]"
         log = (lambda m: self.log(f"    {branch} {voltage / KV:.4g} kV, time average of {unit}: {m.strip()}")) \
             if self.log else None
-        avg, xe, _ = time_average(sysm, voltage, x0, self.observe(branch), dt, window, rel_ci=self.rel_ci,
+        rel, conf = self.precision
+        avg, xe, _ = time_average(sysm, voltage, x0, self.observe(branch), dt, window, rel_ci=rel, confidence=conf,
                                   solver=self.solver, log=log, extras=lambda y: power_balance(sysm, y, voltage),
                                   dt_max=1.0 / (STEPS_PER_PERIOD * fastest) if fastest > 0 else tt / 4.0)
         return avg, xe

@@ -27,6 +27,13 @@ time bins); no solver. ``estimate_mean`` does, in this order:
    moves the mean by less than the precision asked for is not one that matters; a deterministic limit cycle's
    round-off drift is significant but tiny).
 
+6. **A deterministic bound**: a series the batch means cannot use (too few batches, or correlated over its
+   whole length: a limit cycle's window means approaching their limit, a decaying transient's tail) whose unit
+   means all lie within ½ ``rel_target``·|mean| of their mean, with a fitted linear change over the span
+   below that too, is ``converged`` with ``method`` = "range" and half-width max |uᵢ − ū| + |change| (a
+   bound, not a confidence interval; a stochastic series whose every window mean lies that close is already
+   precise).
+
 The status is ``converged`` (half-width ≤ ``rel_target``·|mean|), ``imprecise`` (a valid interval, wider
 than the target), ``drifting`` or ``too_short``; only ``converged`` is converged.
 
@@ -48,6 +55,7 @@ STATUSES = ("converged", "imprecise", "drifting", "too_short")
 MIN_BATCHES = 10        # Schmeiser (1982): 10-30 batches
 MAX_BATCHES = 30
 TAU_FACTOR = 3.0        # a batch of 1 + 3 (τ − 1) units, τ the integrated autocorrelation time of the unit means
+RANGE_FRACTION = 0.5    # of the target half-width: every unit mean within it gives a bound (method "range")
 LAG1_LEVEL = 0.05       # one-sided level of the lag-1 independence test of the batch means
 
 
@@ -57,7 +65,8 @@ class MeanEstimate:
 
     ``truncated``: observations dropped as burn-in; ``batches``, ``batch_size`` (observations a batch);
     ``half_width_95``: the 95 % half-width from the same batch means (whatever ``confidence``);
-    ``lag1``: lag-1 autocorrelation of the batch means; ``trend_p``: p-value of their slope."""
+    ``lag1``: lag-1 autocorrelation of the batch means; ``trend_p``: p-value of their slope; ``method``:
+    "batch_means", or "range" (a deterministic bound, no confidence level: step 6 of the module docstring)."""
 
     mean: float
     half_width: float
@@ -72,6 +81,7 @@ class MeanEstimate:
     lag1: float = float("nan")
     trend_p: float = float("nan")
     mser_edge: bool = False
+    method: str = "batch_means"
 
     @property
     def converged(self) -> bool:
@@ -159,6 +169,18 @@ def _trend(z) -> tuple:
     return slope, float(2.0 * stats.t.sf(abs(t), b - 2))
 
 
+def _range_bound(units, rel_target):
+    """max |uᵢ − ū| + |fitted linear change over the span| of the unit means (the change too, so that the
+    bound of a monotone approach reaches past its last value towards its limit) when each of the two lies within
+    ``RANGE_FRACTION`` of the target half-width ``rel_target``·|ū| of their mean ū; else None."""
+    mean = float(units.mean())
+    dev = float(np.max(np.abs(units - mean)))
+    _, slope = _detrend(units)
+    change = abs(slope) * (units.size - 1)
+    limit = RANGE_FRACTION * rel_target * abs(mean)
+    return dev + change if dev <= limit and change <= limit else None
+
+
 def _unit_means(y, unit):
     n = (y.size // unit) * unit
     start = y.size - n                                  # the incomplete unit at the start is dropped
@@ -180,6 +202,11 @@ def estimate_mean(y, confidence: float = 0.95, rel_target: float = 0.05, unit: i
     nan = float("nan")
 
     def short(mean=nan):
+        if units.size >= min_batches:                   # a deterministic signal may still be bounded
+            bound = _range_bound(units, rel_target)
+            if bound is not None:
+                return MeanEstimate(float(units.mean()), bound, confidence, "converged", d, y.size - d, 0, unit,
+                                    float("nan"), bound, mser_edge=edge, method="range")
         return MeanEstimate(mean, float("inf"), confidence, "too_short", d, y.size - d, 0, 0, 0.0,
                             float("inf"), mser_edge=edge)
 

@@ -89,7 +89,8 @@ def point_record(case, problem, pt, voltage) -> dict:
 def point_inputs_hash(case) -> str:
     """Hash of what a pair pump point depends on: the configuration without [case], [pump] and [load]
     (labels, the sweep range, the pair-to-pump scaling and the load do not change a point) but with the
-    points of the characteristic (``pump.characteristic_points``), plus the version."""
+    points of the characteristic (``pump.characteristic_points``) and the precision of its time averages
+    (``pump.average_rel_interval``, ``pump.average_confidence``), plus the version."""
     from ehdflow._version import __version__
 
     cfg = case.to_dict()
@@ -97,6 +98,7 @@ def point_inputs_hash(case) -> str:
     cfg.pop("pump", None)
     cfg.pop("load", None)
     cfg["characteristic_points"] = case.pump.characteristic_points
+    cfg["average_precision"] = [case.pump.average_rel_interval, case.pump.average_confidence]
     return task_key(cfg, __version__)
 
 
@@ -226,19 +228,33 @@ def pump_curve(case, out=None, cache_dir=None, breakdown=None, progress=None, de
 def interval_columns(rec, row) -> dict:
     """The 95 % half-width of the mean of a time-averaged Δp₀ (the blocked state) and Q₀ (the free state), in
     the units and scaling of the row's ``pressure_Pa`` and ``flow_rate_mL_min``: ``dp0_ci95_Pa``,
-    ``Q0_ci95_mL_min`` (None, an empty cell, for a steady state)."""
+    ``Q0_ci95_mL_min``; the half-widths at the stated confidence ``dp0_ci_Pa``, ``Q0_ci_mL_min`` with
+    ``average_confidence``; the statuses ``dp0_average_status``, ``Q0_average_status`` (None, an empty cell,
+    for a steady state)."""
     samples = {c.get("branch"): c for c in rec.get("characteristic") or []}
-    ci_p = samples.get("blocked", {}).get("pressure_rise_per_pair_Pa_ci95")
-    ci_q = samples.get("free", {}).get("flow_rate_per_pair_mL_min_ci95")
+    blocked, free = samples.get("blocked", {}), samples.get("free", {})
     per_p, per_q = rec["pressure_per_pair_Pa"], rec["flow_rate_per_pair_mL_min"]
+    sp = abs(row["pressure_Pa"] / per_p) if per_p else None
+    sq = abs(row["flow_rate_mL_min"] / per_q) if per_q else None
+
+    def scaled(c, key, s):
+        return None if c.get(key) is None or s is None else c[key] * s
+
     dp0, q0 = INTERVAL_COLUMNS
-    return {dp0: None if ci_p is None or not per_p else ci_p * abs(row["pressure_Pa"] / per_p),
-            q0: None if ci_q is None or not per_q else ci_q * abs(row["flow_rate_mL_min"] / per_q)}
+    conf = blocked.get("average_confidence", free.get("average_confidence"))
+    return {dp0: scaled(blocked, "pressure_rise_per_pair_Pa_ci95", sp),
+            q0: scaled(free, "flow_rate_per_pair_mL_min_ci95", sq),
+            "dp0_ci_Pa": scaled(blocked, "pressure_rise_per_pair_Pa_ci", sp),
+            "Q0_ci_mL_min": scaled(free, "flow_rate_per_pair_mL_min_ci", sq),
+            "average_confidence": conf,
+            "dp0_average_status": blocked.get("average_status"), "Q0_average_status": free.get("average_status")}
 
 
 def _average_columns(sample, depth) -> dict:
-    """A time-averaged state's RMS and 95 % half-width of its mean, in the unit of its averaged quantity
-    (the free state's flow per pair [mL/min], the others' pressure rise per pair [Pa]), and its window [s]."""
+    """A time-averaged state's RMS, 95 % half-width of its mean and half-width at its stated confidence
+    (``<unit>_ci``, ``average_confidence``), in the unit of its averaged quantity (the free state's flow per
+    pair [mL/min], the others' pressure rise per pair [Pa]), its window [s], status, burn-in [s] and
+    effective samples."""
     if "average_rms" not in sample:
         return {}
     if sample["branch"] == "free":
@@ -246,4 +262,9 @@ def _average_columns(sample, depth) -> dict:
     else:
         f, unit = 1.0, "pressure_rise_per_pair_Pa"
     return {f"{unit}_rms": sample["average_rms"] * f, f"{unit}_ci95": sample["average_ci95"] * f,
-            "average_window_s": sample["average_window_s"], "average_converged": sample["average_converged"]}
+            f"{unit}_ci": sample.get("average_ci", sample["average_ci95"]) * f,
+            "average_confidence": sample.get("average_confidence", 0.95),
+            "average_window_s": sample["average_window_s"], "average_converged": sample["average_converged"],
+            "average_status": sample.get("average_status", "converged" if sample["average_converged"] else ""),
+            "average_burn_in_s": sample.get("average_burn_in_s"),
+            "average_effective_samples": sample.get("average_effective_samples")}

@@ -123,13 +123,19 @@ def _sample(branch, flow_rate, pressure_rise, power, current, flow_state, averag
     """One point of the Δp(Q) characteristic of a pair (SI per unit depth: m²/s, Pa, W/m, A/m).
 
     A time-averaged state (``average``, a ``numerics.solvers.bdf.TimeAverage`` of its Q for the free state
-    and its Δp otherwise) adds the RMS fluctuation, the 95 % half-width of the mean and the window [s]."""
+    and its Δp otherwise) adds the RMS fluctuation, the 95 % half-width of the mean, the half-width at the
+    stated confidence (``average_ci``, ``average_confidence``), the window [s], the status of the estimate
+    (converged, imprecise, drifting, too_short), its burn-in [s], effective samples and batches."""
     out = {"branch": branch, "flow_rate_m2_s": float(flow_rate), "pressure_rise_Pa": float(pressure_rise),
            "electrical_power_W_m": float(power), "current_A_m": float(current), "flow_state": flow_state}
     if average is not None:
         out.update({"average_rms": float(average.rms), "average_ci95": float(average.ci95),
                     "average_window_s": [float(average.t_start), float(average.t_end)],
-                    "average_converged": bool(average.converged)})
+                    "average_converged": bool(average.converged),
+                    "average_ci": float(average.ci), "average_confidence": float(average.confidence),
+                    "average_status": average.status, "average_burn_in_s": float(average.burn_in_s),
+                    "average_effective_samples": float(average.effective_samples),
+                    "average_batches": int(average.batches)})
     return out
 
 
@@ -224,6 +230,9 @@ def coupled_pump_point(problem, case, voltage: float, model, state=None, log=Non
         if st.average is not None:
             scalars[f"{name}_rms"] = st.average.rms
             scalars[f"{name}_ci95"] = st.average.ci95
+            scalars[f"{name}_ci"] = st.average.ci
+            scalars[f"{name}_average_confidence"] = st.average.confidence
+            scalars[f"{name}_average_status"] = st.average.status
             scalars[f"{name}_average_window_s"] = [st.average.t_start, st.average.t_end]
     order = ("time_averaged", "steady_unstable", "steady_stable")
     scalars["flow_state"] = next(s for s in order if any(st.flow_state == s for st in states.values()))

@@ -15,11 +15,11 @@ BDF2 in ehdflow uses (also the flow-only integrator of ``ehdflow.flow``).
 
 ``AdaptiveBDF2`` takes variable steps chosen from a local error estimate
 (Milne's device on a quadratic predictor), so Δt follows the accuracy of the
-solution, not a CFL limit. ``time_average`` runs it in windows of fixed length, discards the first
-``burn_in`` windows (the transient), and stops when the half-width of the 95 %
-confidence interval of the mean, from the window means (batch means, Student
-t), is below ``rel_ci`` of |mean| — or when ``t_max`` is reached, which is
-reported, not hidden.
+solution, not a CFL limit. ``time_average`` runs it in windows of fixed length; after each window
+``numerics.output_analysis`` finds the burn-in (MSER, at least ``burn_in`` windows) and the interval of
+the mean at the stated confidence from batch means of whole windows; it stops when the half-width is at most
+``rel_ci`` of |mean| (status ``converged``) — or when ``t_max`` is reached, with the status it has then
+(``imprecise``, ``drifting``, ``too_short``), which is reported, not hidden.
 """
 
 from __future__ import annotations
@@ -32,8 +32,11 @@ import scipy.sparse as sp
 from scipy import stats
 
 from ehdflow.errors import ConvergenceError
+from ehdflow.numerics.output_analysis import estimate_mean
 from ehdflow.numerics.solvers.newton import parameter_label, scaled_norm
 from ehdflow.numerics.solvers.sparse import ReusedFactorisation
+
+BINS_PER_WINDOW = 5   # bins a window of a time average is cut into for its burn-in and batches (MSER-5: a window)
 
 
 @dataclass(eq=False)
@@ -231,7 +234,9 @@ class AdaptiveBDF2:
 
 @dataclass(frozen=True)
 class TimeAverage:
-    """Mean, RMS fluctuation and 95 % confidence half-width of a quantity over [t_start, t_end] [s]."""
+    """Mean and RMS fluctuation of a quantity over [t_start, t_end] [s] (after its burn-in), the half-width of
+    the mean's interval at ``confidence`` (``ci``) and at 95 % (``ci95``, from the same batch means) and the
+    status of the estimate (``numerics.output_analysis``: converged, imprecise, drifting, too_short)."""
 
     mean: float
     rms: float
@@ -244,23 +249,47 @@ class TimeAverage:
     factorisations: int
     #: means over the same windows of each entry of ``time_average``'s ``extras(x)`` (e.g. the power terms)
     extras: dict = field(default_factory=dict)
+    ci: float = float("nan")
+    confidence: float = 0.95
+    status: str = ""
+    burn_in_s: float = 0.0
+    effective_samples: float = float("nan")
+    batches: int = 0
+    rel_target: float = float("nan")
+    #: "batch_means" (a confidence interval) or "range" (a deterministic bound; ``output_analysis``)
+    interval_method: str = "batch_means"
 
     def as_dict(self, name: str) -> dict:
         return {f"{name}_mean": self.mean, f"{name}_rms": self.rms, f"{name}_ci95": self.ci95,
+                f"{name}_ci": self.ci, "average_confidence": self.confidence,
                 "average_window_s": [self.t_start, self.t_end], "average_windows": self.windows,
-                "average_converged": self.converged}
+                "average_converged": self.converged, "average_status": self.status,
+                "average_burn_in_s": self.burn_in_s, "average_effective_samples": self.effective_samples,
+                "average_batches": self.batches, "average_rel_target": self.rel_target,
+                "average_interval_method": self.interval_method}
 
 
-def batch_interval(window_means) -> float:
-    """95 % half-width of the mean of independent window means (Student t)."""
+def batch_interval(window_means, confidence: float = 0.95) -> float:
+    """Half-width at ``confidence`` of the mean of independent window means (Student t)."""
     w = np.asarray(window_means, float)
     if w.size < 2:
         return float("inf")
-    return float(stats.t.ppf(0.975, w.size - 1) * np.std(w, ddof=1) / np.sqrt(w.size))
+    return float(stats.t.ppf(0.5 + confidence / 2.0, w.size - 1) * np.std(w, ddof=1) / np.sqrt(w.size))
 
 
-def time_average(system, voltage, x0, observe, dt, window, burn_in=2, min_windows=4, rel_ci=0.02, t_max=None,
-                 solver="superlu", log=None, extras=None, dt_max=None, rtol_time=1e-3):
+def window_bins(times, values, bins: int) -> np.ndarray:
+    """Means over ``bins`` equal parts of [times[0], times[-1]] [s] of the signal that holds ``values[i]`` over
+    the step (times[i], times[i+1]] that ends at it (``values`` one shorter than ``times``): their mean is the
+    step-weighted window mean Σ hᵢ fᵢ / Σ hᵢ."""
+    t = np.asarray(times, float)
+    F = np.concatenate([[0.0], np.cumsum(np.diff(t) * np.asarray(values, float))])   # ∫ f, piecewise linear
+    edges = np.linspace(t[0], t[-1], bins + 1)
+    return np.diff(np.interp(edges, t, F)) / np.diff(edges)
+
+
+def time_average(system, voltage, x0, observe, dt, window, burn_in=2, min_windows=4, rel_ci=0.05, t_max=None,
+                 solver="superlu", log=None, extras=None, dt_max=None, rtol_time=1e-3, confidence=0.95,
+                 bins=BINS_PER_WINDOW):
     """Integrate from ``x0`` and average ``observe`` over whole windows of length ``window`` [s].
 
     The integrator is ``AdaptiveBDF2`` from the step ``dt`` [s], its local error held to
@@ -268,46 +297,58 @@ def time_average(system, voltage, x0, observe, dt, window, burn_in=2, min_window
     curve passes period/24 of its fastest growing mode, so that BDF2 neither damps an oscillation
     out nor steps over it). Each sample weighs by
     the step that ends at it (Σ hᵢ fᵢ / Σ hᵢ over a window): at a constant step the plain mean.
-    ``extras(x) -> dict`` of floats, if given, is evaluated after every step of the averaged
-    windows (not the burn-in) and averaged over them the same way (``TimeAverage.extras``)."""
+
+    After every window the means of ``bins`` equal parts of every window so far go to
+    ``output_analysis.estimate_mean`` (burn-in by MSER over whole windows, at least ``burn_in`` windows;
+    batches of whole windows; the interval at ``confidence``); the run stops when the estimate is
+    ``converged`` (half-width ≤ ``rel_ci``·|mean|) after at least ``min_windows`` averaged windows, or at
+    ``t_max`` (default ``burn_in`` + 40 windows) with the status it has then (imprecise, drifting,
+    too_short: reported, never called converged). ``extras(x) -> dict`` of floats, if given, is evaluated
+    after every step and averaged over the windows the mean is taken over (``TimeAverage.extras``)."""
     dt_max = window / 16.0 if dt_max is None else dt_max
-    samples = []
+    samples = []                                     # extras per window
     if extras is not None:
         inner = observe
 
         def observe(y):
-            if k >= burn_in:                  # the windows that are averaged (burn-in samples would be dropped)
-                samples.append(extras(y))
+            samples[-1].append(extras(y))
             return inner(y)
 
     t_max = (burn_in + 40) * window if t_max is None else t_max
     run = AdaptiveBDF2(system, voltage, x0, min(dt, dt_max), dt_max, rtol=rtol_time, solver=solver)
     hist = TimeHistory()
-    means, kept_v, kept_h = [], [], []
+    wins, parts = [], []                              # per window: (values, steps); its bin means
     k = 0
     while True:
         first = len(hist.times)
+        samples.append([])
         run.advance((k + 1) * window, observe, hist)
         k += 1
+        t = np.asarray([hist.times[first - 1] if first else 0.0] + hist.times[first:])
+        v = np.asarray(hist.values[first:])
+        wins.append((v, np.diff(t)))
+        parts.append(window_bins(t, v, bins))
         if k <= burn_in:
             continue
-        t = np.asarray(hist.times[first - 1:] if first else [0.0] + hist.times)
-        h, v = np.diff(t), np.asarray(hist.values[first:])
-        means.append(float(np.average(v, weights=h)))
-        kept_v.append(v)
-        kept_h.append(h)
-        mean = float(np.mean(means))
-        ci = batch_interval(means)
+        est = estimate_mean(np.concatenate(parts), confidence=confidence, rel_target=rel_ci, unit=bins,
+                            mser_batch=bins, min_truncation=burn_in * bins)
+        used = max(est.used // bins, 1)
         if log:
-            log(f"      t = {hist.times[-1]:.3g} s: mean {mean:.5g} ± {ci:.2g} ({len(hist.times)} steps)")
-        done = len(means) >= min_windows and ci <= rel_ci * abs(mean)
+            log(f"      t = {hist.times[-1]:.3g} s: mean {est.mean:.5g} ± {est.half_width:.2g} "
+                f"({100 * confidence:g} %, {est.status}, burn-in {k - used} windows, {len(hist.times)} steps)")
+        done = est.converged and used >= min_windows
         if done or hist.times[-1] >= t_max:
-            allv, allh = np.concatenate(kept_v), np.concatenate(kept_h)
+            kept = wins[-used:]
+            allv, allh = np.concatenate([w[0] for w in kept]), np.concatenate([w[1] for w in kept])
+            mean = est.mean if np.isfinite(est.mean) else float(np.average(allv, weights=allh))
             rms = float(np.sqrt(np.average((allv - np.average(allv, weights=allh)) ** 2, weights=allh)))
             ext = {}
-            if samples:
-                wts = allh[-len(samples):]
-                ext = {key: float(np.average([d[key] for d in samples], weights=wts)) for key in samples[0]}
+            kept_s = [d for win in samples[-used:] for d in win]
+            if kept_s:
+                ext = {key: float(np.average([d[key] for d in kept_s], weights=allh)) for key in kept_s[0]}
             hist.rejected = run.rejected
-            return TimeAverage(mean, rms, ci, hist.times[-1] - len(means) * window, hist.times[-1],
-                               len(means), bool(done), len(hist.times), hist.factorisations, ext), run.x, hist
+            status = est.status if done or not est.converged else "too_short"    # fewer than min_windows
+            return TimeAverage(mean, rms, est.half_width_95, hist.times[-1] - used * window, hist.times[-1],
+                               used, bool(done), len(hist.times), hist.factorisations, ext, est.half_width,
+                               confidence, status, (k - used) * window, est.effective_samples, est.batches,
+                               rel_ci, est.method), run.x, hist
