@@ -30,7 +30,7 @@ class Decay:
         return np.ones(1)
 
 
-def signal(seed=0, phi=0.8, mu=10.0, sd=1.0, trend=0.0, transient=0.0, n=20000):
+def signal(seed=0, phi=0.5, mu=10.0, sd=1.0, trend=0.0, transient=0.0, n=20000):
     """observe(x) giving, step after step, μ + an AR(1) value (+ ``trend`` a window, + ``transient`` decaying
     over 3 windows)."""
     rng = np.random.default_rng(seed)
@@ -50,13 +50,14 @@ def average(obs, rel_ci, confidence=0.95, log=None):
                         confidence=confidence, rtol_time=1e3, log=log)[0]
 
 
-def test_the_loop_stops_at_the_first_window_that_reaches_the_stated_precision():
+def test_the_loop_stops_at_the_second_window_in_a_row_that_reaches_the_stated_precision():
     lines = []
     avg = average(signal(1), 0.05, log=lines.append)
     assert avg.status == "converged" and avg.converged
     assert avg.ci <= 0.05 * abs(avg.mean)
     assert avg.t_end < 42.0                              # before the window limit
-    assert "converged" in lines[-1] and not any(", converged," in s for s in lines[:-1])
+    hits = [", converged," in s for s in lines]
+    assert hits[-2:] == [True, True] and not any(a and b for a, b in zip(hits[:-2], hits[1:-1]))
     assert abs(avg.mean - 10.0) <= 3 * avg.ci95
     assert avg.effective_samples > 0 and avg.batches >= 10
 

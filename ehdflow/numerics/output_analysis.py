@@ -14,10 +14,10 @@ time bins); no solver. ``estimate_mean`` does, in this order:
 3. **Batch size**: at most ``max_batches`` batches (Schmeiser 1982: 10–30 batches), and at least
    1 + ⌈3 (τ̂ − 1)⌉ units a batch (one for uncorrelated units), τ̂ the integrated autocorrelation time of the
    unit means (Geyer's initial positive sequence on the detrended unit means, corrected for the bias of
-   autocorrelations about the sample mean; a series whose correlation reaches past a quarter of its length
-   is ``too_short``). While the lag-1 autocorrelation r₁ of the batch means exceeds z₀.₉₅/√b
-   (one-sided 5 % test of independence), the batch size doubles. Fewer than ``min_batches`` batches:
-   ``too_short``.
+   autocorrelations about the sample mean, and raised by one standard error; fewer than ``MIN_UNITS`` = 20
+   unit means, or a series whose correlation reaches past a quarter of its length, is ``too_short``). While
+   the lag-1 autocorrelation r₁ of the (detrended) batch means exceeds z₀.₉₅/√b (one-sided 5 % test of
+   independence), the batch size doubles. Fewer than ``min_batches`` batches: ``too_short``.
 4. **Interval**: mean ± t_{(1+c)/2, b−1} s_b/√b (Student t, s_b the standard deviation of the b batch
    means, c the confidence). ``effective_samples`` = b s_y²/s_b², the number of independent observations with
    the same standard error (n for an uncorrelated series).
@@ -26,7 +26,6 @@ time bins); no solver. ``estimate_mean`` does, in this order:
    fitted change over the analysed span exceeds the target half-width ``rel_target``·|mean| (a drift that
    moves the mean by less than the precision asked for is not one that matters; a deterministic limit cycle's
    round-off drift is significant but tiny).
-
 6. **A deterministic bound**: a series the batch means cannot use (too few batches, or correlated over its
    whole length: a limit cycle's window means approaching their limit, a decaying transient's tail) whose unit
    means all lie within ½ ``rel_target``·|mean| of their mean, with a fitted linear change over the span
@@ -56,6 +55,7 @@ MIN_BATCHES = 10        # Schmeiser (1982): 10-30 batches
 MAX_BATCHES = 30
 TAU_FACTOR = 3.0        # a batch of 1 + 3 (τ − 1) units, τ the integrated autocorrelation time of the unit means
 RANGE_FRACTION = 0.5    # of the target half-width: every unit mean within it gives a bound (method "range")
+MIN_UNITS = 20         # unit means an integrated autocorrelation time is estimated from, at the least
 LAG1_LEVEL = 0.05       # one-sided level of the lag-1 independence test of the batch means
 
 
@@ -210,7 +210,7 @@ def estimate_mean(y, confidence: float = 0.95, rel_target: float = 0.05, unit: i
         return MeanEstimate(mean, float("inf"), confidence, "too_short", d, y.size - d, 0, 0, 0.0,
                             float("inf"), mser_edge=edge)
 
-    if units.size < min_batches:
+    if units.size < max(min_batches, MIN_UNITS):
         return short(float(np.mean(y[d:])) if y.size > d else nan)
     detr, _ = _detrend(units)
     tau = 1.0

@@ -25,7 +25,7 @@ the mean at the stated confidence from batch means of whole windows; it stops wh
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import scipy.sparse as sp
@@ -301,7 +301,8 @@ def time_average(system, voltage, x0, observe, dt, window, burn_in=2, min_window
     After every window the means of ``bins`` equal parts of every window so far go to
     ``output_analysis.estimate_mean`` (burn-in by MSER over whole windows, at least ``burn_in`` windows;
     batches of whole windows; the interval at ``confidence``); the run stops when the estimate is
-    ``converged`` (half-width ≤ ``rel_ci``·|mean|) after at least ``min_windows`` averaged windows, or at
+    ``converged`` (half-width ≤ ``rel_ci``·|mean|) after at least ``min_windows`` averaged windows at two
+    checks in a row (one alone is too often a window whose batch means happen to scatter little), or at
     ``t_max`` (default ``burn_in`` + 40 windows) with the status it has then (imprecise, drifting,
     too_short: reported, never called converged). ``extras(x) -> dict`` of floats, if given, is evaluated
     after every step and averaged over the windows the mean is taken over (``TimeAverage.extras``)."""
@@ -318,7 +319,7 @@ def time_average(system, voltage, x0, observe, dt, window, burn_in=2, min_window
     run = AdaptiveBDF2(system, voltage, x0, min(dt, dt_max), dt_max, rtol=rtol_time, solver=solver)
     hist = TimeHistory()
     wins, parts = [], []                              # per window: (values, steps); its bin means
-    k = 0
+    k, was_ok = 0, False
     while True:
         first = len(hist.times)
         samples.append([])
@@ -336,7 +337,10 @@ def time_average(system, voltage, x0, observe, dt, window, burn_in=2, min_window
         if log:
             log(f"      t = {hist.times[-1]:.3g} s: mean {est.mean:.5g} ± {est.half_width:.2g} "
                 f"({100 * confidence:g} %, {est.status}, burn-in {k - used} windows, {len(hist.times)} steps)")
-        done = est.converged and used >= min_windows
+        ok = est.converged and used >= min_windows
+        done, was_ok = ok and was_ok, ok                  # two checks in a row: not a lucky low variance
+        if est.converged and used < min_windows:
+            est = replace(est, status="too_short")
         if done or hist.times[-1] >= t_max:
             kept = wins[-used:]
             allv, allh = np.concatenate([w[0] for w in kept]), np.concatenate([w[1] for w in kept])
@@ -347,8 +351,8 @@ def time_average(system, voltage, x0, observe, dt, window, burn_in=2, min_window
             if kept_s:
                 ext = {key: float(np.average([d[key] for d in kept_s], weights=allh)) for key in kept_s[0]}
             hist.rejected = run.rejected
-            status = est.status if done or not est.converged else "too_short"    # fewer than min_windows
+            status = est.status                       # at t_max: the last check's, a look at a fixed time
             return TimeAverage(mean, rms, est.half_width_95, hist.times[-1] - used * window, hist.times[-1],
-                               used, bool(done), len(hist.times), hist.factorisations, ext, est.half_width,
+                               used, bool(est.converged), len(hist.times), hist.factorisations, ext, est.half_width,
                                confidence, status, (k - used) * window, est.effective_samples, est.batches,
                                rel_ci, est.method), run.x, hist
