@@ -118,3 +118,27 @@ def test_the_pair_runs_its_time_average_to_the_case_precision(monkeypatch):
     assert seen["rel_ci"] == 0.03 and seen["confidence"] == 0.9
     assert pair_mod.CoupledPair(None, case, None, rel_ci=0.1).precision == (0.1, 0.9)
     assert pair_mod.CoupledPair(None, case_from_dict({}), None).precision == (0.05, 0.95)
+
+
+def test_a_time_averaged_sample_carries_its_status_and_its_interval_at_the_stated_confidence():
+    from ehdflow.numerics.solvers.bdf import TimeAverage
+    from ehdflow.pump.curve import _average_columns, interval_columns
+    from ehdflow.pump.pair import _sample
+
+    avg = TimeAverage(mean=50.0, rms=3.0, ci95=0.4, t_start=1.0, t_end=3.0, windows=20, converged=False,
+                      steps=100, factorisations=2, ci=0.3, confidence=0.9, status="imprecise", burn_in_s=0.5,
+                      effective_samples=40.0, batches=12, rel_target=0.005)
+    c = _average_columns(_sample("blocked", 0.0, 50.0, 1e-4, 1e-7, "time_averaged", avg), 8e-3)
+    assert c["pressure_rise_per_pair_Pa_ci95"] == 0.4 and c["pressure_rise_per_pair_Pa_ci"] == 0.3
+    assert c["average_confidence"] == 0.9 and c["average_status"] == "imprecise" and c["average_burn_in_s"] == 0.5
+    short = TimeAverage(mean=2e-5, rms=3e-6, ci95=float("inf"), t_start=1.0, t_end=3.0, windows=8, converged=False,
+                        steps=100, factorisations=2, ci=float("inf"), confidence=0.9, status="too_short")
+    free = {"branch": "free", **_average_columns(_sample("free", 2e-5, 0.0, 1e-4, 1e-7, "time_averaged", short),
+                                                 8e-3)}
+    rec = {"characteristic": [free, {"branch": "blocked", **c}], "pressure_per_pair_Pa": 50.0,
+           "flow_rate_per_pair_mL_min": 9.6}
+    cols = interval_columns(rec, {"pressure_Pa": 500.0, "flow_rate_mL_min": 9.6})
+    assert cols["dp0_ci95_Pa"] == pytest.approx(4.0) and cols["dp0_ci_Pa"] == pytest.approx(3.0)
+    assert cols["average_confidence"] == 0.9 and cols["dp0_average_status"] == "imprecise"
+    assert cols["Q0_ci95_mL_min"] is None and cols["Q0_ci_mL_min"] is None       # too short: no interval
+    assert cols["Q0_average_status"] == "too_short"

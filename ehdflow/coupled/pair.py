@@ -469,6 +469,12 @@ class CoupledPair:
         if self.average and (unstable or not steady_ok):
             average, x = self._average(branch, voltage, x, modes, freq, growth, fastest)
             state = "time_averaged"
+            if not average.converged:
+                rel, conf = self.precision
+                notes.append(f"{branch} state at {voltage / KV:.4g} kV: time average {average.status} after "
+                             f"{average.t_end:.3g} s ({average.windows} windows averaged): "
+                             f"{average.mean:.5g} ± {average.ci:.3g} at {100 * conf:g} %, not within the "
+                             f"stated {100 * rel:g} % ([pump] average_rel_interval)")
         q = average.mean if average is not None and branch == "free" else sysm.flow_rate(x)
         dp = average.mean if average is not None and branch != "free" else -float(x[sysm.ig]) * L
         if branch == "free" and average is None:

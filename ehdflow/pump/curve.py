@@ -17,6 +17,7 @@ its pump_curve.csv row, each in one place.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
@@ -230,15 +231,15 @@ def interval_columns(rec, row) -> dict:
     the units and scaling of the row's ``pressure_Pa`` and ``flow_rate_mL_min``: ``dp0_ci95_Pa``,
     ``Q0_ci95_mL_min``; the half-widths at the stated confidence ``dp0_ci_Pa``, ``Q0_ci_mL_min`` with
     ``average_confidence``; the statuses ``dp0_average_status``, ``Q0_average_status`` (None, an empty cell,
-    for a steady state)."""
+    for a steady state, and for the half-widths of a ``too_short`` run, which has none)."""
     samples = {c.get("branch"): c for c in rec.get("characteristic") or []}
     blocked, free = samples.get("blocked", {}), samples.get("free", {})
     per_p, per_q = rec["pressure_per_pair_Pa"], rec["flow_rate_per_pair_mL_min"]
     sp = abs(row["pressure_Pa"] / per_p) if per_p else None
     sq = abs(row["flow_rate_mL_min"] / per_q) if per_q else None
 
-    def scaled(c, key, s):
-        return None if c.get(key) is None or s is None else c[key] * s
+    def scaled(c, key, s):       # no interval (a too_short run's is infinite): an empty cell
+        return None if c.get(key) is None or s is None or not math.isfinite(c[key]) else c[key] * s
 
     dp0, q0 = INTERVAL_COLUMNS
     conf = blocked.get("average_confidence", free.get("average_confidence"))
