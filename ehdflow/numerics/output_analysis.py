@@ -19,8 +19,8 @@ time bins); no solver. ``estimate_mean`` does, in this order:
    the lag-1 autocorrelation r₁ of the (detrended) batch means exceeds z₀.₉₅/√b (one-sided 5 % test of
    independence), the batch size doubles. Fewer than ``min_batches`` batches: ``too_short``.
 4. **Interval**: mean ± t_{(1+c)/2, b−1} s_b/√b (Student t, s_b the standard deviation of the b batch
-   means, c the confidence). ``effective_samples`` = b s_y²/s_b², the number of independent observations with
-   the same standard error (n for an uncorrelated series).
+   means, c the confidence). ``effective_samples`` = b s_y²/s_b² (at most n), the number of independent
+   observations with the same standard error (n for an uncorrelated series; for the time average, bins).
 5. **Drift**: the ordinary least-squares slope of the batch means against their index, two-sided t test
    with b − 2 degrees of freedom: ``drifting`` when it is significant at the stated confidence *and* the
    fitted change over the analysed span exceeds the target half-width ``rel_target``·|mean| (a drift that
@@ -108,7 +108,7 @@ def mser_truncation(y, batch: int = 5) -> tuple:
     ss = s2 - s1 * s1 / m                              # Σ (z − z̄)² of the last m batches
     mser = (ss / (m * m))[::-1]                        # index d: the batches d … k−1, k − d of them
     d = int(np.argmin(mser[:d_max + 1]))
-    return d * batch, d == d_max and mser[d_max] < mser[0]
+    return d * batch, bool(d == d_max and mser[d_max] < mser[0])
 
 
 def integrated_time(x, upper: bool = False) -> float:
