@@ -88,5 +88,7 @@ def test_sweep_voltages_include_the_maximum_and_never_exceed_it():
     np.testing.assert_allclose(PumpSection(voltage_min_kV=1, voltage_max_kV=2, voltage_step_kV=0.6).voltages(),
                                [1000, 1600, 2000])
     np.testing.assert_allclose(PumpSection().voltages(), np.arange(1, 12) * 1e3)
-    with pytest.raises(CaseError, match="at least 2 voltages"):
-        PumpSection(voltage_min_kV=3, voltage_max_kV=3).voltages()
+    # one voltage is one operating point (ehdflow pump-point), not an error
+    np.testing.assert_allclose(PumpSection(voltage_min_kV=3, voltage_max_kV=3).voltages(), [3000.0])
+    with pytest.raises(CaseError, match="voltage_max_kV"):
+        PumpSection(voltage_min_kV=3, voltage_max_kV=2).voltages()

@@ -1,4 +1,4 @@
-"""``ehdflow pump-curve`` and ``ehdflow calibrate``."""
+"""``ehdflow pump-curve``, ``ehdflow pump-point`` (one voltage of it) and ``ehdflow calibrate``."""
 
 from __future__ import annotations
 
@@ -43,6 +43,10 @@ def _cmd_pump_curve(args) -> int:
 
     out = say(args)
     overrides = list(args.set or [])
+    if args.voltage_kV is not None:  # one operating point (pump-point, or pump-curve --voltage-kV)
+        from ehdflow.jobs.pump_curve import point_overrides as one_voltage
+
+        overrides += one_voltage(args.voltage_kV)
     if args.grid_study:
         overrides.append("pump.grid_study=true")
     points = [(point_label(p), point_overrides(p)) for p in vary_points(args.vary)] or None
@@ -54,8 +58,15 @@ def _cmd_pump_curve(args) -> int:
         if r["status"] != "ok":
             continue
         fp, fq = r["fits"]["pressure_Pa"], r["fits"]["flow_rate_mL_min"]
-        out(f"{t.label}: P = {poly_text(fp['a'], fp['b'])} [Pa], Q = {poly_text(fq['a'], fq['b'])} "
-            f"[mL/min] (V in kV) -> {r['out']}")
+        if fp.get("fitted", True):
+            out(f"{t.label}: P = {poly_text(fp['a'], fp['b'])} [Pa], Q = {poly_text(fq['a'], fq['b'])} "
+                f"[mL/min] (V in kV) -> {r['out']}")
+        else:  # one voltage: one operating point, no curve
+            p = (r.get("rows") or [{}])[0]
+            point = (f"one operating point at {p['voltage_kV']:g} kV: P = {p['pressure_Pa']:.4g} Pa, "
+                     f"Q = {p['flow_rate_mL_min']:.4g} mL/min" if p.get("voltage_kV") is not None
+                     else "one operating point")
+            out(f"{t.label}: {point} ({fp['note']}) -> {r['out']}")
         if r["breakdown_marked"]:
             print(f"WARNING: {t.label}: beyond the breakdown margin at {values_text(r['breakdown_marked'], 'kV')} "
                   "(marked in the CSV)", file=sys.stderr)
@@ -100,8 +111,12 @@ def add_pump_parsers(sub) -> None:
     add_set_option(p)
     add_vary_option(p)
     add_execution_options(p)
+    p.add_argument("--voltage-kV", type=float, default=None, metavar="V",
+                   help="one operating point at V [kV] instead of the [pump] sweep (pump.voltage_min_kV = "
+                        "pump.voltage_max_kV = V; the same as ehdflow pump-point)")
     p.add_argument("--grid-study", action="store_true", help="three grids: Richardson and GCI per point")
     p.set_defaults(func=_cmd_pump_curve)
+    add_pump_point_parser(sub)
     c = sub.add_parser("calibrate", help="fit C_p and C_q to a measured P(V), Q(V) CSV",
                        epilog=CAL_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     c.add_argument("simulated", help="an ehdflow pump_curve.csv")
@@ -127,6 +142,26 @@ def add_pump_parsers(sub) -> None:
     add_figure_option(c)
     c.set_defaults(func=_cmd_calibrate)
     add_switch_on_parser(sub)
+
+
+POINT_EPILOG = """examples:
+  ehdflow pump-point cases/paper_pump_curve.toml --voltage-kV 4.5 --out out/point
+  ehdflow pump-point cases/paper_pump_curve.toml --voltage-kV 3 --out out/point --grid-study
+"""
+
+
+def add_pump_point_parser(sub) -> None:
+    """``pump-point``: one operating point, the pump-curve job at one voltage (the same files, one row)."""
+    p = sub.add_parser("pump-point", help="one operating point: the pump-curve job at one voltage (pump_curve.csv "
+                                          "with one row, pump_curve.json, no fit)",
+                       epilog=POINT_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("cases", nargs="+", metavar="case", help="case TOML file(s), one point each")
+    p.add_argument("--voltage-kV", type=float, required=True, metavar="V", help="the voltage [kV], in (0, 100]")
+    p.add_argument("--out", default="out/pump_point", help="output directory (default: out/pump_point)")
+    add_set_option(p)
+    add_execution_options(p)
+    p.add_argument("--grid-study", action="store_true", help="three grids: Richardson and GCI of the point")
+    p.set_defaults(func=_cmd_pump_curve, vary=None)
 
 
 SWITCH_EPILOG = """examples:

@@ -20,7 +20,8 @@ class PumpSection:
     """Pump-curve sweep and the scaling from one pair to the pump."""
 
     voltage_min_kV: float = meta(1.0, "kV", "first voltage of the sweep", lo=0.0, hi=100.0, lo_open=True)
-    voltage_max_kV: float = meta(11.0, "kV", "last voltage of the sweep (included)", lo=0.0, hi=100.0,
+    voltage_max_kV: float = meta(11.0, "kV", "last voltage of the sweep (included; equal to "
+                                 "voltage_min_kV: one operating point)", lo=0.0, hi=100.0,
                                  lo_open=True)
     voltage_step_kV: float = meta(1.0, "kV", "voltage step", lo=0.0, hi=100.0, lo_open=True)
     arrangement: str = meta("series", choices=("series", "parallel"),
@@ -49,7 +50,8 @@ class PumpSection:
                                    hi=100.0, lo_open=True)
 
     def voltages(self):
-        """The sweep voltages [V] (SI), min to max, the maximum always included and never exceeded."""
+        """The sweep voltages [V] (SI), min to max, the maximum always included and never exceeded; one voltage
+        when ``voltage_min_kV == voltage_max_kV`` (one operating point, ``ehdflow pump-point``)."""
         import numpy as np
 
         if self.voltage_max_kV < self.voltage_min_kV:
@@ -59,7 +61,4 @@ class PumpSection:
             raise CaseError("pump.voltage_step_kV", self.voltage_step_kV, "a step giving at most 1000 voltages")
         kv = np.array(inclusive_range(self.voltage_min_kV, self.voltage_max_kV, self.voltage_step_kV,
                                       "pump.voltage_step_kV", max_count=1001))
-        if kv.size < 2:
-            raise CaseError("pump.voltage_max_kV", self.voltage_max_kV,
-                            f"> pump.voltage_min_kV = {self.voltage_min_kV:g} kV (a curve needs at least 2 voltages)")
-        return kv * KV
+        return kv * KV  # one voltage (min == max) is one operating point: ehdflow pump-point

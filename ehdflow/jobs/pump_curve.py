@@ -16,6 +16,21 @@ from ehdflow.io.metadata import with_metadata
 from ehdflow.sweep import Task, distinct_stems, failure_text, run_sweep, task_key
 from ehdflow.sweep.cache import copy_outputs
 
+#: the columns of a one-voltage curve (one operating point) the worker returns, for the command line to print
+POINT_COLUMNS = ("voltage_kV", "pressure_Pa", "flow_rate_mL_min", "current_uA", "efficiency")
+
+
+def point_overrides(voltage_kV: float) -> list[str]:
+    """The ``--set`` texts of one operating point: ``pump.voltage_min_kV = pump.voltage_max_kV = voltage_kV``
+    [kV]; a CaseError naming ``--voltage-kV`` unless 0 < voltage_kV <= 100 kV (the range of the [pump] keys)."""
+    import math
+
+    from ehdflow.errors import CaseError
+
+    if not (isinstance(voltage_kV, (int, float)) and math.isfinite(voltage_kV) and 0.0 < voltage_kV <= 100.0):
+        raise CaseError("--voltage-kV", voltage_kV, "a voltage in (0, 100] kV")
+    return [f"pump.voltage_min_kV={voltage_kV!r}", f"pump.voltage_max_kV={voltage_kV!r}"]
+
 
 def curve_worker(payload: dict, cache_dir: str) -> dict:
     """Sweep worker: compute and write the pump curve of one case (top level: picklable)."""
@@ -33,7 +48,8 @@ def curve_worker(payload: dict, cache_dir: str) -> dict:
     run = pump_curve(case, payload["out"], cache_dir, check_breakdown, progress=progress, detail=detail)
     summary = run.summary
     return {"out": payload["out"], "fits": summary["fits"], "breakdown_marked": summary["breakdown_marked"],
-            "points": len(run.rows), "validity_warnings": summary.get("validity_warnings", [])}
+            "points": len(run.rows), "validity_warnings": summary.get("validity_warnings", []),
+            "rows": [{k: r.get(k) for k in POINT_COLUMNS} for r in run.rows] if len(run.rows) == 1 else None}
 
 
 def pump_curve_tasks(paths, out, overrides=(), progress: bool = False, points=None) -> list[Task]:

@@ -67,3 +67,18 @@ def fit_quadratic(V, y, weights=None) -> QuadraticFit:
     t = stats.t.ppf(0.975, dof)
     return QuadraticFit(a, b, float(se[0]), float(se[1]), (a - t * se[0], a + t * se[0]),
                         (b - t * se[1], b + t * se[1]), r2, n)
+
+
+#: why a pump curve of fewer than two voltages carries no fit (pump_curve.json's ``fits``, the CLI, the plot)
+NO_FIT_NOTE = "not fitted: {n} voltage, and a V^2 + b V needs at least 2 (one operating point, no curve)"
+
+
+def fit_summary(V, y) -> dict:
+    """``fit_quadratic(V, y).as_dict()`` (V in kV), or with fewer than two points no fit: ``a``, ``b`` and their
+    intervals None, ``fitted`` false and a ``note`` saying why (one operating point is not a curve)."""
+    V = np.asarray(V, dtype=float)
+    if V.size >= 2:
+        return {**fit_quadratic(V, y).as_dict(), "fitted": True}
+    return {"a": None, "b": None, "stderr_a": None, "stderr_b": None, "ci95_a": None, "ci95_b": None,
+            "r_squared": None, "n_points": int(V.size), "form": "a*V^2 + b*V", "fitted": False,
+            "note": NO_FIT_NOTE.format(n=V.size)}

@@ -11,7 +11,7 @@ from ehdflow.config.paper import PAPER_EQ8, PAPER_EQ9
 from ehdflow.config.schema import section_dict
 from ehdflow.io.atomic import write_json_atomic, write_text_atomic
 from ehdflow.io.figures import new_figure, outside_legend, save_figure, series_label
-from ehdflow.pump.fit import fit_quadratic
+from ehdflow.pump.fit import NO_FIT_NOTE, fit_summary
 from ehdflow.pump.grid_band import (
     BEYOND,
     DP0_COLUMN,
@@ -109,8 +109,7 @@ def curve_summary(case, rows, wall_time: float, study=None) -> dict:
     V = np.array([r["voltage_kV"] for r in rows])
     P = np.array([r["pressure_Pa"] for r in rows])
     Q = np.array([r["flow_rate_mL_min"] for r in rows])
-    fits = {"pressure_Pa": fit_quadratic(V, P).as_dict(), "flow_rate_mL_min": fit_quadratic(V, Q).as_dict(),
-            "voltage_unit": "kV"}
+    fits = {"pressure_Pa": fit_summary(V, P), "flow_rate_mL_min": fit_summary(V, Q), "voltage_unit": "kV"}
     return {
         "ehdflow_version": __version__, "input_hash": case.input_hash(), "case_file": case.source,
         "config": case.to_dict(), "scaling": PumpScaling.from_case(case).describe(), "fits": fits,
@@ -147,7 +146,8 @@ def grid_band_label(rows) -> str:
 def plot_curve(path, case, rows, title=None) -> None:
     """P(V) and Q(V) of one curve: the grid band shaded (``dp0_grid_band_Pa``, ``Q0_grid_band_mL_min``, its source
     in the legend), the statistical interval of time-averaged rows as error bars (``dp0_ci95_Pa``,
-    ``Q0_ci95_mL_min``), breakdown markers; the paper's eqs. 8-9 on the paper's pump only."""
+    ``Q0_ci95_mL_min``), breakdown markers; the paper's eqs. 8-9 on the paper's pump only. One row (one operating
+    point) is a single marker with its band as a bar, and the legend says no curve was fitted."""
     def values(col):
         return np.array([np.nan if r.get(col) is None else float(r[col]) for r in rows])
 
@@ -164,7 +164,10 @@ def plot_curve(path, case, rows, title=None) -> None:
         line, = ax.plot(V, y, "o-", label=name)
         b = values(band)
         shown = np.isfinite(b)
-        if shown.any():
+        if shown.any() and V.size == 1:  # one operating point: its band as a bar (a fill needs two voltages)
+            ax.errorbar(V, y, yerr=np.where(shown, b, 0.0), fmt="none", ecolor=line.get_color(), alpha=0.5,
+                        elinewidth=6, label=band_label)
+        elif shown.any():
             ax.fill_between(V, y - np.where(shown, b, 0.0), y + np.where(shown, b, 0.0), where=shown,
                             color=line.get_color(), alpha=0.25, lw=0, label=band_label)
         else:
@@ -183,11 +186,14 @@ def plot_curve(path, case, rows, title=None) -> None:
             if bad:
                 ax.plot(V[bad], y[bad], style, color="tab:orange" if verdict == "marginal" else "red", ms=10,
                         mew=2, fillstyle="none", label=text)
+        if V.size == 1:  # one operating point is a marker, not a curve: say so on the figure
+            ax.plot([], [], " ", label=NO_FIT_NOTE.format(n=1).replace(", and", ",\nand"))
         ax.set_ylabel(label)
         outside_legend(ax)
     axes[1].set_xlabel("voltage V [kV]")
     s = PumpScaling.from_case(case)
-    fig.suptitle(title or f"pump curve: {s.pairs} pairs in {s.arrangement}, factors {s.factor_mode} "
+    what = f"one operating point at {V[0]:g} kV" if V.size == 1 else "pump curve"
+    fig.suptitle(title or f"{what}: {s.pairs} pairs in {s.arrangement}, factors {s.factor_mode} "
                  f"(C_p = {s.Cp:g}, C_q = {s.Cq:g})", fontsize=10)
     save_figure(fig, path)
 
