@@ -162,8 +162,12 @@ def test_parameter_fit_rejects_bad_families():
     P, Q = _shape_family(2.0, V)
     with pytest.raises(CaseError, match="distinct positive"):
         fit_parameter("k", [1.0, 1.0], _curves(_shape_family)[:2], V, P, Q)
-    with pytest.raises(CaseError, match="within the range"):
-        fit_parameter("k", FAMILY, _curves(_shape_family), V + 1.5, P, Q)
+    # the measured voltages beyond the family's range are left out (the overlap is used, issue 28) ...
+    fit = fit_parameter("k", FAMILY, _curves(_shape_family), V + 1.5, P, Q)
+    assert fit.voltages.left_out_kV == (11.5,) and fit.voltages.used_kV[0] == 2.5
+    # ... and no overlap at all is an error naming both ranges
+    with pytest.raises(CaseError, match="inside every curve of the family"):
+        fit_parameter("k", FAMILY, _curves(_shape_family), V + 20.0, P, Q)
 
 
 def test_calibrate_command_fits_the_injection_strength_from_a_family(tmp_path):

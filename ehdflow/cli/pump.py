@@ -91,6 +91,7 @@ def _cmd_calibrate(args) -> int:
     cal = calibrate_curve(args.simulated, args.measured, args.out, args.mode, against=args.against,
                           pressure_at=args.pressure_at, parameter=args.fit_parameter, family=args.family or (),
                           parameter_factors=args.parameter_factors)
+    out(cal.voltages.text)
     out(f"C_p = {cal.Cp.value:.4g} ({cal.Cp.interval_text})")
     out(f"C_q = {cal.Cq.value:.4g} ({cal.Cq.interval_text})")
     out(f"factor mode: {args.mode} (pump value = simulated {'/' if args.mode == 'divide' else '*'} C); "

@@ -20,6 +20,11 @@ profiles C_p, C_q out (the parameter is identified by the curve's shape
 only, and reported not identifiable where it only scales the curve),
 ``"fixed"`` holds C_p = C_q = 1 (the parameter replaces the factors).
 
+Only the measured voltages inside the simulated range are used (the overlap of
+the two; ``ehdflow.pump.calibrate.voltage_overlap``): ``calibration.json``
+names them (``voltages_used_kV``, ``voltages``), and an empty overlap is an
+error naming both ranges.
+
 Writes ``calibration.json`` (the factors with their intervals, the calibrated
 curve's fitted aV² + bV, and the metadata of every ehdflow JSON),
 ``calibrated_pump_curve.csv`` (``voltage_kV,pressure_Pa,flow_rate_mL_min``,
@@ -45,14 +50,22 @@ def apply_factors(values, factor: float, mode: str):
 
 
 def plot_calibration(path, V, P, Q, cal, measured, measured_label: str) -> Path:
-    """P(V) and Q(V) of the calibrated curve beside the measured points ``measured = (V, P, Q)`` [kV, Pa, mL/min]."""
+    """P(V) and Q(V) of the calibrated curve beside the measured points ``measured = (V, P, Q)`` [kV, Pa, mL/min]:
+    those the factors were fitted on (``cal.voltages.used_kV``) filled, those outside the simulated range hollow
+    and grey."""
     from ehdflow.io.figures import new_figure, save_figure
 
+    Vm = np.asarray(measured[0], dtype=float)
+    used = np.ones(Vm.size, bool) if cal.voltages is None else np.isin(Vm, np.asarray(cal.voltages.used_kV))
     fig, axes = new_figure(1, 2, figsize=(10, 4))
     for ax, y, ym, lab, c in ((axes[0], P, measured[1], "pressure P [Pa]", cal.Cp),
                               (axes[1], Q, measured[2], "flow rate Q [mL/min]", cal.Cq)):
+        ym = np.asarray(ym, dtype=float)
         ax.plot(V, y, "o-", label=f"ehdflow, calibrated (factor {c.value:.4g})")
-        ax.plot(measured[0], ym, "k^", mfc="none", label=measured_label)
+        ax.plot(Vm[used], ym[used], "k^", label=f"{measured_label}, used")
+        if not used.all():
+            ax.plot(Vm[~used], ym[~used], "^", color="0.6", mfc="none",
+                    label="measured, outside the simulated range (not used)")
         ax.set(xlabel="voltage V [kV]", ylabel=lab)
         ax.legend()
         ax.grid(alpha=0.3)
@@ -174,6 +187,12 @@ def calibrate_curve(simulated, measured, out, mode: str = "divide", against: str
     fp, fq, _ = calibrated_outputs(out, sim["voltage_kV"], sim["pressure_unfactored_Pa"],
                                    sim["flow_rate_unfactored_mL_min"], cal, (Vm, Pm, Qm),
                                    f"measured ({Path(measured).name})", fitted=(P_fit, Q_fit))
+    if len(sim["voltage_kV"]) < 2:  # one simulated operating point: no curve to fit (fit_summary says so)
+        from ehdflow.pump.fit import fit_summary
+
+        fp, fq = fit_summary(sim["voltage_kV"], None), fit_summary(sim["voltage_kV"], None)
+    else:
+        fp, fq = fp.as_dict(), fq.as_dict()
     pfit = None
     if parameter:
         pfit = fit_family_parameter(simulated, family, parameter, Vm, Pm, Qm, against, pressure_at,
@@ -184,9 +203,9 @@ def calibrate_curve(simulated, measured, out, mode: str = "divide", against: str
               "family_sha256": [_file_hash(f) for f in family], "parameter_factors": parameter_factors}
     write_json_atomic(Path(out) / "calibration.json", with_metadata(
         {"simulated": str(simulated), "measured": str(measured), **cal.as_dict(), "fitted_against": what,
+         "voltages_used_kV": list(cal.voltages.used_kV), "voltages_note": cal.voltages.text,
          "load": _load_of(simulated) if what.startswith("operating") else None,
-         "fits_after_calibration": {"pressure_Pa": fp.as_dict(), "flow_rate_mL_min": fq.as_dict(),
-                                    "voltage_unit": "kV"},
+         "fits_after_calibration": {"pressure_Pa": fp, "flow_rate_mL_min": fq, "voltage_unit": "kV"},
          "parameter_fit": None if pfit is None else pfit.as_dict(),
          "files": ["calibrated_pump_curve.csv", "calibration.png"]}, config, tool="ehdflow calibrate"))
     return cal if pfit is None else dataclasses.replace(cal, parameter=pfit)

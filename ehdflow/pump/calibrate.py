@@ -21,8 +21,11 @@ Two intervals are reported per factor, because they answer different questions:
 
 Inputs are checked first: voltages finite, in kV (a column in volts is
 refused), without repeats, and sorted (rows in any order give the same
-fit); every value used finite and of a plausible magnitude. One measured
-point (fewer than parameters + 1) gives a factor without an interval.
+fit); every value used finite and of a plausible magnitude. Only the
+measured voltages inside the simulated range are used (the overlap of the
+two ranges; the simulation is never extrapolated), and the result names them
+(``VoltageOverlap``); an empty overlap is an error naming both ranges. One
+measured point (fewer than parameters + 1) gives a factor without an interval.
 """
 
 from __future__ import annotations
@@ -73,6 +76,62 @@ class FactorFit:
         return out
 
 
+#: voltages closer than this [kV] count as equal when the measured and simulated ranges are overlapped
+VOLTAGE_TOL_KV = 1e-9
+
+
+@dataclass(frozen=True)
+class VoltageOverlap:
+    """Which measured voltages [kV] a calibration used: those inside both the measured and the simulated range
+    (``used_kV``), the rest left out (``left_out_kV``, outside the simulated range, where the simulation would
+    have to be extrapolated); the two ranges as (first, last) [kV]."""
+
+    measured_kV: tuple
+    simulated_kV: tuple
+    used_kV: tuple
+    left_out_kV: tuple
+
+    @property
+    def text(self) -> str:
+        """``measured voltages used: 1, 2, 3 kV (the overlap of measured 1-11 kV and simulated 1-3 kV; left out:
+        4, ... kV)``."""
+        def kv(v):
+            return ", ".join(f"{x:g}" for x in v) + " kV"
+
+        left = f"; left out: {kv(self.left_out_kV)}" if self.left_out_kV else "; none left out"
+        return (f"measured voltages used: {kv(self.used_kV)} (the overlap of measured {_range_text(self.measured_kV)} "
+                f"and simulated {_range_text(self.simulated_kV)}{left})")
+
+    def as_dict(self) -> dict:
+        return {"used_kV": [float(v) for v in self.used_kV], "left_out_kV": [float(v) for v in self.left_out_kV],
+                "measured_range_kV": [float(v) for v in self.measured_kV],
+                "simulated_range_kV": [float(v) for v in self.simulated_kV],
+                "rule": "measured voltages inside the simulated range (the simulation interpolated linearly, "
+                        "never extrapolated)"}
+
+
+def _range_text(r) -> str:
+    return f"{r[0]:g} kV" if r[0] == r[1] else f"{r[0]:g}-{r[1]:g} kV"
+
+
+def voltage_overlap(V_sim, V_meas, need: int = 1, what: str = "the simulated range") -> tuple:
+    """(mask of the measured voltages ``V_meas`` [kV] inside [min, max] of ``V_sim`` [kV], ``VoltageOverlap``).
+
+    A CaseError naming both ranges when fewer than ``need`` measured voltages lie in the overlap (``what``
+    names the simulated range in the message)."""
+    V_sim, V_meas = np.asarray(V_sim, dtype=float), np.asarray(V_meas, dtype=float)
+    lo, hi = float(V_sim.min()), float(V_sim.max())
+    inside = (V_meas >= lo - VOLTAGE_TOL_KV) & (V_meas <= hi + VOLTAGE_TOL_KV)
+    overlap = VoltageOverlap((float(V_meas.min()), float(V_meas.max())), (lo, hi),
+                             tuple(float(v) for v in V_meas[inside]), tuple(float(v) for v in V_meas[~inside]))
+    if np.count_nonzero(inside) < need:
+        raise CaseError("measured voltage_kV", _range_text(overlap.measured_kV),
+                        f"at least {need} measured voltage(s) inside {what} {_range_text((lo, hi))}",
+                        f"{int(np.count_nonzero(inside))} of the {V_meas.size} measured voltages lie there; "
+                        "extend the simulated curve (pump.voltage_min_kV, pump.voltage_max_kV) or measure inside it")
+    return inside, overlap
+
+
 @dataclass(frozen=True)
 class CalibrationResult:
     Cp: FactorFit
@@ -80,9 +139,14 @@ class CalibrationResult:
     factor_mode: str
     #: the physical-parameter fit (``ParameterFit``) where one was asked for (ehdflow calibrate --fit-parameter)
     parameter: object = None
+    #: the measured voltages the factors were fitted on (``VoltageOverlap``)
+    voltages: VoltageOverlap | None = None
 
     def as_dict(self):
-        return {"Cp": self.Cp.as_dict(), "Cq": self.Cq.as_dict(), "factor_mode": self.factor_mode}
+        out = {"Cp": self.Cp.as_dict(), "Cq": self.Cq.as_dict(), "factor_mode": self.factor_mode}
+        if self.voltages is not None:
+            out["voltages"] = self.voltages.as_dict()
+        return out
 
 
 def _slope_fit(sim, meas, key):
@@ -146,21 +210,21 @@ def calibrate_factors(V_sim, P_sim, Q_sim, V_meas, P_meas, Q_meas, mode: str = "
     """Fit C_p, C_q so that the scaled simulation (before factors) matches the measurement.
 
     ``P_sim``/``Q_sim``: pump values with the pair count applied but no factor,
-    on voltages ``V_sim``; the simulation is interpolated linearly onto
-    ``V_meas`` (which must lie in the simulated range).
+    on voltages ``V_sim``; only the measured voltages inside the simulated range
+    are used (``voltage_overlap``; the result's ``voltages`` says which), and the
+    simulation is interpolated linearly onto them. A one-voltage simulation (one
+    operating point) calibrates against a measurement at that voltage.
     """
     if mode == "none":
         raise CaseError("pump.factor_mode", mode, "'divide' or 'multiply' to calibrate factors")
     V_sim, P_sim, Q_sim = _checked(V_sim, P_sim, Q_sim, "simulated")
     V_meas, P_meas, Q_meas = _checked(V_meas, P_meas, Q_meas, "measured")
-    if V_sim.size < 2:
-        raise CaseError("simulated curve", V_sim.size, "at least two voltages to interpolate between")
-    if V_meas.min() < V_sim.min() - 1e-9 or V_meas.max() > V_sim.max() + 1e-9:
-        raise CaseError("measured voltage_kV", [float(V_meas.min()), float(V_meas.max())],
-                        f"within the simulated range {V_sim.min():g}-{V_sim.max():g}")
+    inside, overlap = voltage_overlap(V_sim, V_meas)
+    V_meas, P_meas, Q_meas = V_meas[inside], P_meas[inside], Q_meas[inside]
     ps = np.interp(V_meas, V_sim, P_sim)
     qs = np.interp(V_meas, V_sim, Q_sim)
-    return CalibrationResult(_factor(ps, P_meas, mode, "pressure"), _factor(qs, Q_meas, mode, "flow rate"), mode)
+    return CalibrationResult(_factor(ps, P_meas, mode, "pressure"), _factor(qs, Q_meas, mode, "flow rate"), mode,
+                             voltages=overlap)
 
 
 # ---------------------------------------------------------------- one physical parameter
@@ -182,9 +246,12 @@ class ParameterFit:
     misfit: float           # the objective at the best value (sum of squared log residuals)
     identifiable: bool
     per_voltage: tuple = ()
+    #: the measured voltages used: those inside every family curve's range (``VoltageOverlap``)
+    voltages: VoltageOverlap | None = None
 
     def as_dict(self) -> dict:
-        return {"key": self.key, "value": self.value, "factors": self.factors, "Cp": self.Cp, "Cq": self.Cq,
+        return {"voltages": None if self.voltages is None else self.voltages.as_dict(),
+                "key": self.key, "value": self.value, "factors": self.factors, "Cp": self.Cp, "Cq": self.Cq,
                 "family_range": [float(x) for x in self.family_range], "misfit_sum_log_residual_sq": self.misfit,
                 "identifiable": self.identifiable, "per_voltage": [float(x) for x in self.per_voltage],
                 "method": "log P and log Q of the family interpolated linearly in log(parameter) at each measured "
@@ -220,12 +287,18 @@ def fit_parameter(key: str, values, curves, V_meas, P_meas, Q_meas, factors: str
     if np.any(P_meas <= 0) or np.any(Q_meas <= 0):
         raise CaseError("measured curve", "non-positive value", "positive pressures and flow rates (log residuals)")
     order = np.argsort(values)
+    checked = [_checked(*curves[k], f"simulated ({key} = {values[k]:g})") for k in order]
+    # the measured voltages inside every curve's range (the overlap of them all with the measurement)
+    lo, hi = max(float(c[0].min()) for c in checked), min(float(c[0].max()) for c in checked)
+    if lo > hi + VOLTAGE_TOL_KV:
+        raise CaseError(f"simulated curves ({key})", "disjoint voltage ranges", "curves whose voltages overlap",
+                        ", ".join(f"{key} = {values[k]:g}: {_range_text((c[0].min(), c[0].max()))}"
+                                  for k, c in zip(order, checked)))
+    inside, overlap = voltage_overlap(np.array([lo, hi]), V_meas, what=f"every curve of the family ({key})")
+    V_meas, P_meas, Q_meas = V_meas[inside], P_meas[inside], Q_meas[inside]
+    lmp, lmq = np.log(P_meas), np.log(Q_meas)
     logP, logQ = [], []
-    for k in order:
-        V, P, Q = _checked(*curves[k], f"simulated ({key} = {values[k]:g})")
-        if V_meas.min() < V.min() - 1e-9 or V_meas.max() > V.max() + 1e-9:
-            raise CaseError("measured voltage_kV", [float(V_meas.min()), float(V_meas.max())],
-                            f"within the range {V.min():g}-{V.max():g} of the curve at {key} = {values[k]:g}")
+    for k, (V, P, Q) in zip(order, checked):
         p, q = np.interp(V_meas, V, P), np.interp(V_meas, V, Q)
         if np.any(p <= 0) or np.any(q <= 0):
             raise CaseError(f"simulated ({key} = {values[k]:g})", "non-positive value",
@@ -235,7 +308,6 @@ def fit_parameter(key: str, values, curves, V_meas, P_meas, Q_meas, factors: str
     lvalues = np.log(values[order])
     logP, logQ = np.array(logP), np.array(logQ)
     sign = 1.0 if mode == "divide" else -1.0     # log(pump) = log(sim) - sign * log C
-    lmp, lmq = np.log(P_meas), np.log(Q_meas)
 
     def residuals(lp, idx=slice(None)):
         rp = _loglog(lp, lvalues, logP)[idx] - lmp[idx]
@@ -267,4 +339,4 @@ def fit_parameter(key: str, values, curves, V_meas, P_meas, Q_meas, factors: str
     else:
         cp, cq = float(Cp), float(Cq)
     return ParameterFit(key, float(np.exp(lp)), factors, cp, cq, (float(values.min()), float(values.max())),
-                        objective(lp), identifiable, per_voltage)
+                        objective(lp), identifiable, per_voltage, overlap)
