@@ -156,14 +156,22 @@ def pump_curve(case, out=None, overrides=(), grid_study: bool = False, progress=
     grids, Richardson extrapolation and GCI per point. ``progress(done, total, text)``: called after each
     voltage (``ehdflow.io.progress.StepProgress("curve")`` prints it).
 
+    The example keeps the shipped case's two-way coupling (the charge convected by the flow, inertial flow) and
+    coarsens its grid for speed (about 30 s for the two voltages; a coarser grid has a larger grid error,
+    docs/grid_convergence.md); its rows carry no validity warning (efficiency about 0.02).
+
     >>> import ehdflow
     >>> c = ehdflow.pump_curve("cases/paper_pump_curve.toml", "out/api_curve",
     ...                        ["pump.voltage_min_kV=1", "pump.voltage_max_kV=2",
-    ...                         "flow.coupling=one_way", "flow.inertia=false"])
+    ...                         "grid.h_min_mm=0.05", "grid.h_max_mm=0.2"])
     >>> c.voltage_kV.tolist()
     [1.0, 2.0]
-    >>> bool(c.pressure_Pa[1] > c.pressure_Pa[0] > 0)
-    True
+    >>> c.table["coupling"].tolist()
+    ['two_way', 'two_way']
+    >>> bool(c.pressure_Pa[1] > c.pressure_Pa[0] > 0), bool(c.flow_rate_mL_min[1] > c.flow_rate_mL_min[0] > 0)
+    (True, True)
+    >>> c.warnings
+    []
     >>> sorted(c.fits)
     ['flow_rate_mL_min', 'pressure_Pa', 'voltage_unit']
     >>> (c.out_dir / "pump_curve.csv").exists()
@@ -299,13 +307,16 @@ def parametric_sweep(cases, vary: dict, out=None, overrides=(), workers: int = 0
 @dataclass
 class CalibrationResult:
     """C_p and C_q fitted to a measured curve (``ehdflow calibrate``): ``Cp``, ``Cq`` (value, ci95, r_squared),
-    ``factor_mode``, the calibrated curve ``table`` (voltage_kV, pressure_Pa, flow_rate_mL_min) and ``out_dir``."""
+    ``factor_mode``, the calibrated curve ``table`` (voltage_kV, pressure_Pa, flow_rate_mL_min), ``out_dir`` and
+    ``voltages`` (the measured voltages used: ``used_kV``, ``left_out_kV``, both ranges)."""
 
     Cp: object
     Cq: object
     factor_mode: str
     table: dict
     out_dir: Path
+    #: the measured voltages used, the overlap of the two ranges (``ehdflow.pump.calibrate.VoltageOverlap``)
+    voltages: object = None
 
 
 def calibrate(simulated, measured, out=None, mode: str = "divide") -> CalibrationResult:
@@ -313,16 +324,21 @@ def calibrate(simulated, measured, out=None, mode: str = "divide") -> Calibratio
 
     Writes calibration.json, calibrated_pump_curve.csv and calibration.png into ``out``.
 
+    Only the measured voltages inside the simulated range are used (``cal.voltages`` names them).
+
     >>> import ehdflow
     >>> c = ehdflow.pump_curve("cases/paper_pump_curve.toml", "out/api_curve",
     ...                        ["pump.voltage_min_kV=1", "pump.voltage_max_kV=2",
-    ...                         "flow.coupling=one_way", "flow.inertia=false"])
+    ...                         "grid.h_min_mm=0.05", "grid.h_max_mm=0.2"])
     >>> from pathlib import Path
-    >>> measured = Path("out/measured.csv")  # the paper's eqs. 8-9 at 1 and 2 kV
-    >>> _ = measured.write_text("voltage_kV,pressure_Pa,flow_rate_mL_min\\n1,0.121,0.4\\n2,4.542,3.5\\n")
+    >>> measured = Path("out/measured.csv")  # the paper's eqs. 8-9 at 1, 2 and 3 kV (data/paper_eq8_eq9.csv)
+    >>> _ = measured.write_text("voltage_kV,pressure_Pa,flow_rate_mL_min\\n"
+    ...                         "1,0.121,0.0243\\n2,4.546,0.0638\\n3,13.275,0.1185\\n")
     >>> cal = ehdflow.calibrate(c.out_dir / "pump_curve.csv", measured, "out/api_cal")
     >>> bool(cal.Cp.value > 0 and cal.Cq.value > 0)
     True
+    >>> cal.voltages.used_kV, cal.voltages.left_out_kV  # 3 kV lies outside the simulated 1-2 kV
+    ((1.0, 2.0), (3.0,))
     >>> cal.table["voltage_kV"].tolist()
     [1.0, 2.0]
     """
@@ -332,7 +348,8 @@ def calibrate(simulated, measured, out=None, mode: str = "divide") -> Calibratio
     d = _out(out, "calibration")
     cal = calibrate_curve(simulated, measured, d, mode)
     t = read_table(d / "calibrated_pump_curve.csv", "calibrated curve")
-    return CalibrationResult(cal.Cp, cal.Cq, cal.factor_mode, {k: np.asarray(v) for k, v in t.items()}, d)
+    return CalibrationResult(cal.Cp, cal.Cq, cal.factor_mode, {k: np.asarray(v) for k, v in t.items()}, d,
+                             cal.voltages)
 
 
 def _doc_markdown(doc: str) -> list[str]:

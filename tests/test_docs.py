@@ -167,3 +167,15 @@ def test_help_lists_examples(name, parser):
     assert re.search(r"^examples?:", text, re.MULTILINE), f"{name} --help has no example"
     assert re.search(r"^(\s+|examples?: )ehdflow ", text, re.MULTILINE), \
         f"{name} --help has no example command"
+
+
+def test_running_md_gives_the_readme_first_command():
+    """docs/running.md's set-up block starts with the README's first command (the main job), not another one."""
+    def first_command(path):
+        text = (ROOT / path).read_text(encoding="utf-8")
+        block = re.search(r"```bash\n(.*?)```", text, re.S).group(1)
+        return next(ln for ln in block.splitlines() if ln.strip() and not ln.lstrip().startswith("#"))
+
+    readme = first_command("README.md")
+    assert "ehdflow pump-curve" in readme
+    assert first_command("docs/running.md") == readme
