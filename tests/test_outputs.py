@@ -67,7 +67,7 @@ def runs(tmp_path_factory):
         out[name] = (ehdflow(*argv), Path(argv[argv.index("--out") + 1]))
     # calibrate needs the pump curve, and measurements within its voltages (the paper's eqs. 8-9 at 1-2 kV)
     measured = base / "measured.csv"
-    measured.write_text("voltage_kV,pressure_Pa,flow_rate_mL_min\n1,0.121,0.4\n2,4.542,3.5\n")
+    measured.write_text("voltage_kV,pressure_Pa,flow_rate_mL_min\n1,0.121,0.0243\n2,4.546,0.0638\n")
     out["calibrate"] = (ehdflow("calibrate", base / "pump" / "pump_curve.csv", "--measured", measured,
                                 "--out", base / "cal"), base / "cal")
     for name, (proc, _) in out.items():
