@@ -2,7 +2,7 @@
 
 ehdflow's hot paths are sparse and serial; on two shared cores OpenBLAS's
 threaded dense kernels were measured 16–100× slower than single-threaded
-ones, and parallel sweep workers multiply the oversubscription (issue 27: a
+ones, and parallel sweep workers multiply the oversubscription (measured: a
 norm of a 27 k-vector took 27–32 ms instead of 5 µs when NumPy was imported
 before ehdflow).
 

@@ -162,7 +162,7 @@ def test_parameter_fit_rejects_bad_families():
     P, Q = _shape_family(2.0, V)
     with pytest.raises(CaseError, match="distinct positive"):
         fit_parameter("k", [1.0, 1.0], _curves(_shape_family)[:2], V, P, Q)
-    # the measured voltages beyond the family's range are left out (the overlap is used, issue 28) ...
+    # the measured voltages beyond the family's range are left out (the overlap is used) ...
     fit = fit_parameter("k", FAMILY, _curves(_shape_family), V + 1.5, P, Q)
     assert fit.voltages.left_out_kV == (11.5,) and fit.voltages.used_kV[0] == 2.5
     # ... and no overlap at all is an error naming both ranges

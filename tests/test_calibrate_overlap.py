@@ -1,4 +1,4 @@
-"""``calibrate`` fits on the overlap of the measured and simulated voltages and says which it used (issue 28).
+"""``calibrate`` fits on the overlap of the measured and simulated voltages and says which it used.
 
 Synthetic curves: the simulation is exactly C_p × and C_q × the measurement (factor mode divide), so the
 factors are known; the measurement reaches beyond the simulated range, as the paper's eqs. 8-9 (1-11 kV) do

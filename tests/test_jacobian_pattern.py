@@ -1,4 +1,4 @@
-"""The Jacobians built into a fixed sparsity pattern once (issue 27, item 3) equal the assembled ones.
+"""The Jacobians built into a fixed sparsity pattern once equal the assembled ones.
 
 - ``numerics.sparse_pattern``: products D diag(w) A, entries (optionally times
   a fixed matrix) and constants written into one CSC pattern equal the scipy

@@ -1,4 +1,4 @@
-"""One operating point: ``ehdflow pump-point`` and a one-voltage ``pump-curve`` (issue 28).
+"""One operating point: ``ehdflow pump-point`` and a one-voltage ``pump-curve``.
 
 A one-voltage curve writes the same files as a curve, with one row equal to that voltage's row of a longer
 run; what needs two voltages (the a V² + b V fit) is left out and says so.

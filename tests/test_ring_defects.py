@@ -1,4 +1,4 @@
-"""Defects of the ring commands found by using them as a designer would (issue 29, item 6).
+"""Defects of the ring commands found by using them as a designer would.
 
 Each test drives the command (or the function behind it) on a pump table
 written here (``tests.test_rom_pump_coupling.write_pump_curve``), never a

@@ -1,4 +1,4 @@
-"""The one-thread BLAS limit holds whatever the import order (ehdflow.threads, issue 27 item 3).
+"""The one-thread BLAS limit holds whatever the import order (ehdflow.threads).
 
 Each case runs in a fresh interpreter whose environment has none of the
 thread variables (the test process sets them in conftest, and a child would

@@ -1,4 +1,5 @@
-"""The faults left by issue 28, each checked on the values and messages a user sees (fast: no coupled solves)."""
+"""Faults a user met (output paths, locks, BOMs, messages, bounds, caches), each checked on the values and
+messages a user sees (fast: no coupled solves)."""
 
 from __future__ import annotations
 
@@ -131,7 +132,7 @@ def test_cli_shows_a_warning_as_one_line_without_its_source(monkeypatch, capsys)
     cli_main = importlib.import_module("ehdflow.cli.main")   # (ehdflow.cli.main is also the function's name)
 
     def command(args):
-        warnings.warn("30 Hz exceeds the drive circuit's demonstrated 20 Hz (issue 28 test)", RuntimeWarning,
+        warnings.warn("30 Hz exceeds the drive circuit's demonstrated 20 Hz (a test warning)", RuntimeWarning,
                       stacklevel=2)
         return 0
 
@@ -139,7 +140,7 @@ def test_cli_shows_a_warning_as_one_line_without_its_source(monkeypatch, capsys)
     with warnings.catch_warnings():
         warnings.simplefilter("always")
         assert cli_main.main(["models"]) == 0
-    assert capsys.readouterr().err == "WARNING: 30 Hz exceeds the drive circuit's demonstrated 20 Hz (issue 28 test)\n"
+    assert capsys.readouterr().err == "WARNING: 30 Hz exceeds the drive circuit's demonstrated 20 Hz (a test warning)\n"
 
 
 # ---- two case files with the same inputs under different names: computed once, both get their outputs ----
@@ -437,7 +438,7 @@ def test_sweep_of_identical_cases_under_two_names_gives_both_their_folder(tmp_pa
 def _warning_worker(payload, cache_dir):
     import warnings
 
-    warnings.warn("a worker's warning (issue 28 test)", RuntimeWarning, stacklevel=2)
+    warnings.warn("a worker's warning (a test warning)", RuntimeWarning, stacklevel=2)
     return {}
 
 
@@ -449,4 +450,4 @@ def test_sweep_worker_shows_a_warning_as_one_line(tmp_path, capsys):
     with warnings.catch_warnings():
         warnings.simplefilter("always")
         assert execute(_warning_worker, {}, str(tmp_path), "k", mark=True)["status"] == "ok"
-    assert capsys.readouterr().err == "WARNING: a worker's warning (issue 28 test)\n"
+    assert capsys.readouterr().err == "WARNING: a worker's warning (a test warning)\n"
