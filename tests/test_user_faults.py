@@ -158,17 +158,23 @@ def _fake_curve_worker(payload, cache_dir):
             "points": 2, "validity_warnings": []}
 
 
+def _twin_cases(tmp_path):
+    """Two case files with identical inputs (the shipped ohmic case) under the names first and second."""
+    text = (ROOT / "cases" / "paper_pump_ohmic.toml").read_text().replace('file = "../geometries/',
+                                                                          f'file = "{ROOT}/geometries/')
+    a, b = tmp_path / "first.toml", tmp_path / "second.toml"
+    a.write_text(text)
+    b.write_text(text)
+    return a, b
+
+
 def test_identical_cases_under_two_names_both_get_their_outputs(tmp_path, monkeypatch, capsys):
     import json
 
     from ehdflow.cli.main import main
     from ehdflow.jobs import pump_curve as job
 
-    text = (ROOT / "cases" / "paper_pump_ohmic.toml").read_text().replace('file = "../geometries/',
-                                                                          f'file = "{ROOT}/geometries/')
-    a, b = tmp_path / "first.toml", tmp_path / "second.toml"
-    a.write_text(text)
-    b.write_text(text)
+    a, b = _twin_cases(tmp_path)
     calls = []
     monkeypatch.setattr(job, "curve_worker", lambda p, c: calls.append(p["label"]) or _fake_curve_worker(p, c))
     out = tmp_path / "pc"
@@ -408,11 +414,7 @@ def test_sweep_of_identical_cases_under_two_names_gives_both_their_folder(tmp_pa
     from ehdflow.io.atomic import write_json_atomic
     from ehdflow.jobs import sweep_cases as job
 
-    text = (ROOT / "cases" / "paper_pump_ohmic.toml").read_text().replace('file = "../geometries/',
-                                                                          f'file = "{ROOT}/geometries/')
-    a, b = tmp_path / "first.toml", tmp_path / "second.toml"
-    a.write_text(text)
-    b.write_text(text)
+    a, b = _twin_cases(tmp_path)
     calls = []
 
     def worker(payload, cache_dir):

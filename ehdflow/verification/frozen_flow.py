@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ehdflow.coupled.forces import face_coulomb_force
 from ehdflow.coupled.one_way import flow_characteristic
 from ehdflow.coupled.pair import CoupledPair
 from ehdflow.domain.problem import build_problem
@@ -83,8 +84,6 @@ def frozen_flow_point(case, frozen: FrozenVelocity, problem=None, state=None) ->
     model = get_model(case.electric.model)
     electric = model.solve(problem, case, frozen.voltage, state=state, velocity=face_velocities(g, psi))
     pc = flow_characteristic(problem, case, electric)
-    from ehdflow.coupled.forces import face_coulomb_force
-
     fu, _ = face_coulomb_force(g, electric.phi, electric.charge)
     n = g.nx       # the x-faces of the cells' left sides (periodic: the seam once)
     force = float(np.sum(fu[:n] * np.asarray(g.dxf)[:n, None] * np.diff(g.yf)[None, :])) / problem.pairs_per_cell
