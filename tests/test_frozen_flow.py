@@ -7,8 +7,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from ehdflow.coupled.grid_transfer import face_velocities, interpolate_nodes, stream_function
 from ehdflow.numerics.grid import StructuredGrid
-from ehdflow.verification.frozen_flow import face_velocities, interpolate_nodes, stream_function
 
 
 def graded(nx, ny, seed):

@@ -73,6 +73,8 @@ class GridSection:
                                     "carries the electrodes", lo=0.0, hi=10.0)
     growth: float = meta(1.15, "", "cell-to-cell growth ratio away from edges", lo=1.0, hi=2.0)
     refine: int = meta(0, "", "number of uniform 2× refinements applied to the graded grid", lo=0, hi=6)
+    charge_refine: int = meta(0, "", "further uniform 2× refinements of the charge grid only (flow.coupling = "
+                              "'two_grid'; the flow keeps the base grid)", lo=0, hi=4)
     max_cells: int = meta(4_000_000, "", "largest grid a run may build (cells, refinements included); a finer "
                           "grid is refused before anything is allocated, with its cell count and memory estimate",
                           lo=1, hi=10**10)

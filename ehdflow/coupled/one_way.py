@@ -44,14 +44,16 @@ class CouplingSolve:
     history: list = field(default_factory=list)
 
 
-def flow_characteristic(problem, case, result) -> PairCharacteristic:
-    """The Δp(Q) characteristic of the pair cell driven by the Coulomb force of ``result`` (an electric result).
+def flow_characteristic(problem, case, result, face=None) -> PairCharacteristic:
+    """The Δp(Q) characteristic of the pair cell driven by the Coulomb force of ``result`` (an electric result),
+    or by the face force ``face`` [N/m³] on ``problem``'s faces when given (a force from another grid).
 
     Inertial with the liquid's density when ``flow.inertia``, else Stokes; ``max(flow.load_points,
     pump.characteristic_points)`` points from free to blocked."""
     liq = case.liquid
     rho = liq.density_kg_m3 if case.flow.inertia else 0.0
-    face = face_coulomb_force(problem.grid, result.phi, result.charge)
+    if face is None:
+        face = face_coulomb_force(problem.grid, result.phi, result.charge)
     return pair_characteristic(problem.grid, rho, liq.viscosity_Pa_s, None, ~problem.tags.fluid,
                                face_force=face, depth=problem.geometry.depth,
                                n_points=max(case.flow.load_points, case.pump.characteristic_points),

@@ -112,7 +112,13 @@ def build_problem(case: Case, refine_extra: int = 0) -> PairProblem:
 
             raise CaseError(f"grid.{key}", value, f"<= grid.h_max_mm = {g.h_max_mm:g} mm"
                             + (" (0: h_min_mm)" if key == "h_min_y_mm" else ""))
-    grid = pair_grid(geom, g.h_min_mm * MM, g.h_max_mm * MM, g.growth, g.refine + refine_extra, g.periodic,
+    if g.charge_refine and case.flow.coupling != "two_grid":
+        from ehdflow.errors import CaseError
+
+        raise CaseError("grid.charge_refine", g.charge_refine, "0 unless flow.coupling = 'two_grid'",
+                        "only the two-grid coupling has a charge grid apart from the flow's")
+    grid = pair_grid(geom, g.h_min_mm * MM, g.h_max_mm * MM, g.growth, g.refine + g.charge_refine + refine_extra,
+                     g.periodic,
                      max_cells=g.max_cells, flow=case.flow.enabled, h_min_y=(g.h_min_y_mm or g.h_min_mm) * MM,
                      h_injection=injection_cell(case, geom),
                      charge_layer=(g.charge_layer_y_mm * MM, g.charge_layer_h_mm * MM) if g.charge_layer_h_mm else None)

@@ -25,7 +25,7 @@ import numpy as np
 from ehdflow.errors import CaseError, ConvergenceError
 from ehdflow.flow.steady import solve_steady_flow
 
-__all__ = ["PairCharacteristic", "pair_characteristic"]
+__all__ = ["PairCharacteristic", "pair_characteristic", "blocked_state", "stokes_conductance"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -117,33 +117,8 @@ def pair_characteristic(grid, rho: float, mu: float, body_force=None, solid=None
     free = solve_steady_flow(grid, rho, mu, **kw)
     q0 = free.flow_rate
     # hydraulic conductance dQ/dG of the cell from the Stokes problem (exact when linear)
-    conductance = solve_steady_flow(grid, 0.0, mu, solid=solid, pressure_gradient=1.0, tol=tol).flow_rate
-    g_prev, q_prev, sol = 0.0, q0, free
-    g = -q0 / conductance
-    # round-off level of a flow rate: the Poiseuille flow of the largest body force and of the gradient g
-    fmax = 0.0 if body_force is None else float(np.nanmax(np.abs(np.nan_to_num(np.asarray(body_force[0])))))
-    if face_force is not None:
-        fmax = max(fmax, float(np.max(np.abs(np.nan_to_num(np.asarray(face_force[0]))))))
-    floor = 1e-12 * (fmax * h ** 3 / mu + abs(conductance * g))
-    history = [abs(q0)]
-    for _ in range(max_secant):
-        if q0 == 0.0:
-            g, blocked = 0.0, free
-            break
-        blocked = solve_steady_flow(grid, rho, mu, pressure_gradient=g, initial=sol, **kw)
-        q = blocked.flow_rate
-        history.append(abs(q) / abs(q0))
-        if abs(q) <= flow_tol * abs(q0) or abs(q) <= floor:
-            break  # converged, or |Q| at the round-off of the forcing (a nearly force-free cell)
-        if len(history) > 2 and q == q_prev and abs(q) <= STAGNATION_ACCEPT * abs(q0):
-            break  # the warm-started solve returns the same state: |Q| is at the precision of the flow solve
-        slope = (q - q_prev) / (g - g_prev) if g != g_prev else conductance
-        if slope == 0.0 or not np.isfinite(slope):
-            slope = conductance  # a flat secant (e.g. identical solves): fall back to the Stokes conductance
-        g_prev, q_prev, sol = g, q, blocked
-        g = g - q / slope
-    else:
-        raise ConvergenceError("blocked-flow secant on Q(G)", history, flow_tol, blocked)
+    conductance = stokes_conductance(grid, mu, solid, tol)
+    g, blocked = blocked_state(grid, rho, mu, free, conductance, flow_tol=flow_tol, max_secant=max_secant, **kw)
     dp0 = -g * L
     rises = dp0 * np.linspace(0.0, 1.0, n_points)
     rates = np.empty(n_points)
@@ -160,3 +135,45 @@ def pair_characteristic(grid, rho: float, mu: float, body_force=None, solid=None
                               pressure_rises=rises, flow_rates=rates, linearity_deviation=dev,
                               mean_velocity=u0, reynolds=rho * abs(u0) * h / mu,
                               free_flow=free, blocked_flow=blocked)
+
+
+def stokes_conductance(grid, mu: float, solid, tol: float = 1e-10) -> float:
+    """dQ'/dG [m⁴/(Pa·s)] of the cell: the Stokes flow rate of a unit pressure gradient."""
+    return solve_steady_flow(grid, 0.0, mu, solid=solid, pressure_gradient=1.0, tol=tol).flow_rate
+
+
+def blocked_state(grid, rho: float, mu: float, free, conductance: float, g_start: float | None = None,
+                  initial=None, flow_tol: float = 1e-9, max_secant: int = 20, **kw):
+    """(G_blocked [Pa/m], the FlowSolution with Q = 0) of the cell whose free flow (G = 0) is ``free``.
+
+    Secant iteration on Q(G) from ``g_start`` (default −Q₀/conductance) warm-started from ``initial``
+    (default ``free``), until |Q| <= flow_tol |Q₀|, |Q| at the round-off of the forcing, or two successive
+    solves return the same Q with |Q| <= ``STAGNATION_ACCEPT`` |Q₀|; ``kw``: the forcing and solver
+    arguments of ``solve_steady_flow`` (body_force, face_force, solid, tol, convection_scheme)."""
+    q0 = free.flow_rate
+    if q0 == 0.0:
+        return 0.0, free
+    h = grid.height
+    g_prev, q_prev, sol = 0.0, q0, free if initial is None else initial
+    g = -q0 / conductance if g_start is None else g_start
+    # round-off level of a flow rate: the Poiseuille flow of the largest body force and of the gradient g
+    body_force, face_force = kw.get("body_force"), kw.get("face_force")
+    fmax = 0.0 if body_force is None else float(np.nanmax(np.abs(np.nan_to_num(np.asarray(body_force[0])))))
+    if face_force is not None:
+        fmax = max(fmax, float(np.max(np.abs(np.nan_to_num(np.asarray(face_force[0]))))))
+    floor = 1e-12 * (fmax * h ** 3 / mu + abs(conductance * g))
+    history = [abs(q0)]
+    for _ in range(max_secant):
+        blocked = solve_steady_flow(grid, rho, mu, pressure_gradient=g, initial=sol, **kw)
+        q = blocked.flow_rate
+        history.append(abs(q) / abs(q0))
+        if abs(q) <= flow_tol * abs(q0) or abs(q) <= floor:
+            return g, blocked  # converged, or |Q| at the round-off of the forcing (a nearly force-free cell)
+        if len(history) > 2 and q == q_prev and abs(q) <= STAGNATION_ACCEPT * abs(q0):
+            return g, blocked  # the warm-started solve returns the same state: |Q| is at the precision of the solve
+        slope = (q - q_prev) / (g - g_prev) if g != g_prev else conductance
+        if slope == 0.0 or not np.isfinite(slope):
+            slope = conductance  # a flat secant (e.g. identical solves): fall back to the Stokes conductance
+        g_prev, q_prev, sol = g, q, blocked
+        g = g - q / slope
+    raise ConvergenceError("blocked-flow secant on Q(G)", history, flow_tol, blocked)

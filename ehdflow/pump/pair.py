@@ -66,8 +66,14 @@ def pair_pump_point(problem, case, voltage: float, model, state=None, log=None) 
     # a model without charge convection (ohmic conduction): its charge cannot depend on the flow,
     # so the one-way solve is its exact two-way solution
     t0 = time.perf_counter()
-    coupling = picard_coupling if case.flow.coupling == "picard" else one_way_coupling
-    solve = coupling(problem, case, voltage, model, state)
+    if case.flow.coupling == "two_grid":
+        from ehdflow.coupled.two_grid import two_grid_coupling, two_grid_problems
+
+        # ``problem`` is the charge grid (built with the charge-grid keys); the flow keeps the base grid
+        solve = two_grid_coupling(two_grid_problems(case, problem), case, voltage, model, state, log=log)
+    else:
+        coupling = picard_coupling if case.flow.coupling == "picard" else one_way_coupling
+        solve = coupling(problem, case, voltage, model, state)
     electric, pc, one_way, history = solve.electric, solve.characteristic, solve.one_way, solve.history
     dp0, q0 = pc.blocked_pressure_rise, pc.free_flow_rate
     current = abs(electric.currents.get("collector", 0.0)) / problem.pairs_per_cell  # A/m per pair

@@ -7,11 +7,9 @@ feedback), and the flow of its Coulomb force gives Δp₀ and Q₀ (the one-way 
 new grid's resolution of the plume; the flow solve of a fixed force converges at order 1.3–1.9 on these
 grids, so the change of Δp₀ between charge grids is the charge transport's grid error.
 
-The velocity is carried between grids through its stream function: ψ at the nodes of the source grid
-(ψ = 0 on the bottom wall and the electrodes, integrated upward along the x-faces), bilinearly
-interpolated to the target grid's nodes (``numpy.interp`` per direction), and differenced over the
-target's faces, so the target velocity is discretely divergence-free (each cell's fluxes telescope) and
-keeps the walls' no-penetration exactly.
+The velocity is carried between grids through its stream function (``coupled.grid_transfer``: node ψ
+interpolated bilinearly and differenced over the target's faces), so the target velocity is discretely
+divergence-free and keeps the walls' no-penetration exactly.
 """
 
 from __future__ import annotations
@@ -20,9 +18,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ehdflow.coupled.forces import face_coulomb_force
+from ehdflow.coupled.grid_transfer import face_velocities, interpolate_nodes, stream_function
 from ehdflow.coupled.one_way import flow_characteristic
 from ehdflow.coupled.pair import CoupledPair
+from ehdflow.coupled.two_grid import net_force
 from ehdflow.domain.problem import build_problem
 from ehdflow.electric.registry import get_model
 
@@ -38,26 +37,6 @@ class FrozenVelocity:
     voltage: float
     pressure_rise: float
     flow_rate: float
-
-
-def stream_function(grid, u_faces) -> np.ndarray:
-    """ψ at the nodes (nx+1, ny+1) [m²/s] from the x-face velocities (nx+1, ny): ψ = 0 on y = y₀ and
-    ψ(i, j+1) = ψ(i, j) + u(i, j) Δy_j."""
-    dy = np.diff(grid.yf)
-    return np.concatenate([np.zeros((u_faces.shape[0], 1)), np.cumsum(u_faces * dy[None, :], axis=1)], axis=1)
-
-
-def interpolate_nodes(xf_a, yf_a, values, xf_b, yf_b) -> np.ndarray:
-    """Bilinear interpolation of node values on the rectilinear grid (xf_a, yf_a) to the nodes (xf_b, yf_b)."""
-    along_y = np.array([np.interp(yf_b, yf_a, row) for row in values])              # (nxa+1, nyb+1)
-    return np.array([np.interp(xf_b, xf_a, col) for col in along_y.T]).T            # (nxb+1, nyb+1)
-
-
-def face_velocities(grid, psi) -> tuple[np.ndarray, np.ndarray]:
-    """(u on the x-faces (nx+1, ny), v on the y-faces (nx, ny+1)) [m/s] of the node stream function ψ."""
-    u = np.diff(psi, axis=1) / np.diff(grid.yf)[None, :]
-    v = -np.diff(psi, axis=0) / np.diff(grid.xf)[:, None]
-    return u, v
 
 
 def coupled_velocity(case, voltage: float, branch: str = "blocked", problem=None) -> FrozenVelocity:
@@ -84,8 +63,6 @@ def frozen_flow_point(case, frozen: FrozenVelocity, problem=None, state=None) ->
     model = get_model(case.electric.model)
     electric = model.solve(problem, case, frozen.voltage, state=state, velocity=face_velocities(g, psi))
     pc = flow_characteristic(problem, case, electric)
-    fu, _ = face_coulomb_force(g, electric.phi, electric.charge)
-    n = g.nx       # the x-faces of the cells' left sides (periodic: the seam once)
-    force = float(np.sum(fu[:n] * np.asarray(g.dxf)[:n, None] * np.diff(g.yf)[None, :])) / problem.pairs_per_cell
+    force = net_force(problem, electric)
     return {"pressure_rise_Pa": pc.blocked_pressure_rise, "flow_rate_m2_s": pc.free_flow_rate,
             "force_N_m": force, "cells": g.nx * g.ny, "shape": g.shape, "electric": electric}

@@ -1,0 +1,52 @@
+"""The two-grid coupling (``flow.coupling = "two_grid"``, ``coupled.two_grid``): the charge on its own grid,
+the flow on the base grid, alternated to a fixed point of the velocity.
+
+On one grid (no charge-grid keys: the transfers are identities) its states are the monolithic Newton
+solve's; a refined charge grid conserves the net Coulomb force through the restriction (tested in
+``test_grid_transfer``) and moves Δp₀ and Q₀ the way the frozen-flow study measured."""
+
+from __future__ import annotations
+
+import pytest
+
+from ehdflow.config.case import load_case
+from ehdflow.config.files import shipped
+from ehdflow.errors import CaseError
+
+COARSE = ["grid.h_min_mm=0.03", "grid.h_max_mm=0.2", "flow.load_points=2", "pump.characteristic_points=3"]
+
+
+def _case(extra=()):
+    return load_case(shipped("cases/paper_pump_curve.toml"), COARSE + list(extra))
+
+
+def test_charge_refine_needs_the_two_grid_coupling():
+    from ehdflow.domain.problem import build_problem
+
+    with pytest.raises(CaseError) as err:
+        build_problem(_case(["grid.charge_refine=1"]))
+    assert "grid.charge_refine" in str(err.value) and "two_grid" in str(err.value)
+
+
+@pytest.mark.slow
+def test_two_grid_coupling_on_one_grid_is_the_monolithic_solve():
+    """Coarse 1.2 mm pump (101 × 19), 1 kV: the two-grid fixed point on identical grids gives the coupled
+    Newton solve's blocked Δp₀ and free Q₀ to 1e-4 (coupling_tol 1e-7)."""
+    from ehdflow.coupled.pair import CoupledPair
+    from ehdflow.coupled.two_grid import two_grid_coupling, two_grid_problems
+    from ehdflow.domain.problem import build_problem
+    from ehdflow.electric.registry import get_model
+
+    case = _case(["flow.coupling=two_grid", "flow.coupling_tol=1e-7", "flow.max_coupling=80"])
+    model = get_model(case.electric.model)
+    problems = two_grid_problems(case)
+    assert problems.flow.grid.shape == problems.charge.grid.shape
+    solve = two_grid_coupling(problems, case, 1000.0, model)
+    mono_case = _case()
+    pair = CoupledPair(build_problem(mono_case), mono_case, model, stability=False, average=False)
+    blocked = pair.solve_state("blocked", 1000.0)
+    free = pair.solve_state("free", 1000.0)
+    assert solve.characteristic.blocked_pressure_rise == pytest.approx(blocked.pressure_rise, rel=1e-4)
+    assert solve.characteristic.free_flow_rate == pytest.approx(free.flow_rate, rel=1e-4)
+    # and the two-way states differ from the one-way start by far more than that (the test can fail)
+    assert abs(solve.one_way[0] / blocked.pressure_rise - 1) > 0.1
