@@ -92,6 +92,14 @@ class RingPumpCurve(PumpCurve):
     response: PumpResponse | None = None
     scaling: dict | None = None              # the file's calibration (pairs, arrangement, Cp, Cq, factor_mode)
     flow_limited: bool = True                # False: ideal pressure source (pump.characteristic = 'ideal')
+    current_per_pair_A: tuple = ()           # [A] per pair at voltage_V (0 at 0 V), () where the file has none
+    bands: tuple = ()                        # ((name, relative 95 % half-widths per row of voltage_V), ...)
+
+    def current_per_pair(self, voltage_V: float) -> float | None:
+        """Current [A] of one pair at ``voltage_V`` [V] (linear in V between rows, held beyond), None without."""
+        if not self.current_per_pair_A:
+            return None
+        return float(np.interp(abs(voltage_V), self.voltage_V, self.current_per_pair_A))
 
     # ---- range -----------------------------------------------------------
     def check_voltage(self, voltage_V: float) -> None:
@@ -308,6 +316,32 @@ def _characteristics(points, fp: float, fq: float, folder: Path, key: str) -> tu
     return tuple(out)
 
 
+#: (band name, half-width column, value column) of the rows' intervals: grid bands and statistical intervals
+BAND_COLUMNS = (("dp0_grid_band", "dp0_grid_band_Pa", "pressure_Pa"),
+                ("Q0_grid_band", "Q0_grid_band_mL_min", "flow_rate_mL_min"),
+                ("dp0_ci95", "dp0_ci95_Pa", "pressure_Pa"), ("Q0_ci95", "Q0_ci95_mL_min", "flow_rate_mL_min"))
+
+
+def _number(x) -> float | None:
+    return float(x) if isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) else None
+
+
+def _row_extras(points) -> tuple:
+    """(current per pair [A] with 0 at 0 V, or (); the rows' relative bands ``((name, (0, rel, ...)), ...)``, a
+    row without a band as nan) of pump-curve points sorted by voltage."""
+    cur = [_number(p.get("current_per_pair_uA")) for p in points]
+    current = tuple([0.0] + [c * 1e-6 for c in cur]) if cur and all(c is not None for c in cur) else ()
+    bands = []
+    for name, col, value in BAND_COLUMNS:
+        rel = []
+        for p in points:
+            b, v = _number(p.get(col)), _number(p.get(value))
+            rel.append(abs(b / v) if b is not None and v else math.nan)
+        if any(math.isfinite(r) for r in rel):
+            bands.append((name, tuple([math.nan] + rel)))
+    return current, tuple(bands)
+
+
 def load_response(path, key: str = "pump.response") -> PumpResponse:
     """A ``pump_response.json`` (``ehdflow ring pump-response``) as a PumpResponse."""
     path = Path(path)
@@ -374,6 +408,7 @@ def load_pump_file(path, key: str = "pump.table", curve_pairs: float = 0.0, extr
         chars = _characteristics(points, fp, fq, folder, key)
         src = f"ehdflow pump curve {jpath}"
         scaling = dict(sc)
+        current, bands = _row_extras([points[i] for i in order])
     else:
         if not curve_pairs:
             raise CaseError("pump.curve_pairs", None, "the electrode pairs of the plain table " + str(cpath),
@@ -386,6 +421,7 @@ def load_pump_file(path, key: str = "pump.table", curve_pairs: float = 0.0, extr
         dp = np.asarray(plain.pressure_Pa)[rows] / pairs
         q0 = np.asarray(plain.flow_rate_m3_s)[rows] / ML_PER_MIN
         chars, src, scaling = (), f"table {cpath}", None
+        current, bands = (), ()
     if V.size < 1 or V[0] <= 0:
         raise CaseError(key, str(path), "rows at voltages > 0 kV")
     if characteristic not in ("auto", "characteristic", "ideal"):
@@ -401,7 +437,7 @@ def load_pump_file(path, key: str = "pump.table", curve_pairs: float = 0.0, extr
     curve = RingPumpCurve(tuple(vv), tuple(pp), tuple(qq), pairs, src, None, None,
                           voltage_range=(float(V[0] * KV), float(V[-1] * KV)), extrapolation=extrapolation,
                           scale=float(scale), characteristics=chars, response=resp, scaling=scaling,
-                          flow_limited=characteristic != "ideal")
+                          flow_limited=characteristic != "ideal", current_per_pair_A=current, bands=bands)
     if extrapolation == "fit":
         curve.pressure_fit   # noqa: B018 - a curve of one row cannot be fitted: say so now, not mid-run
     return curve

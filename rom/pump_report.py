@@ -20,6 +20,7 @@ says so (``pump_response_note``), and the ring commands print that note.
 from __future__ import annotations
 
 from ehdflow.config.units import KV, ML_PER_MIN, MS
+from rom.pump_file import calibration_text
 
 IDEAL_SOURCE = "ideal source"
 FLOW_LIMITED_TABLE = "flow-limited pump table"
@@ -52,7 +53,12 @@ def pump_model_summary(params) -> dict:
                       "k1 and ξ_m1 were calibrated against; a pump-curve file (--pump-table) is flow-limited")
     if pump.internal_resistance > 0:
         characteristic += f", plus pump.internal_resistance_Pa_s_m3 = {pump.internal_resistance:g} in series"
-    return {"model": model, "characteristic": characteristic, "reason": reason, "curve": curve.source}
+    out = {"model": model, "characteristic": characteristic, "reason": reason, "curve": curve.source}
+    calibration = calibration_text(getattr(curve, "scaling", None))
+    if calibration:   # a pump file of `ehdflow calibrate`: which calibration the user is driving the ring with
+        out["calibration"] = calibration
+        out["reason"] += f"; {calibration}"
+    return out
 
 
 def pump_model_line(params) -> str:

@@ -96,6 +96,9 @@ def _cmd_calibrate(args) -> int:
     out(f"C_q = {cal.Cq.value:.4g} ({cal.Cq.interval_text})")
     out(f"factor mode: {args.mode} (pump value = simulated {'/' if args.mode == 'divide' else '*'} C); "
         f"wrote {Path(args.out) / 'calibration.json'}, calibrated_pump_curve.csv, calibration.png")
+    if cal.pump_file_note:
+        out(cal.pump_file_note + ("" if cal.pump_file_note.startswith("no ") else
+                                  f" -> {Path(args.out) / 'calibrated_pump.json'} (ehdflow ring ... --pump-file)"))
     if cal.parameter is not None:
         f = cal.parameter
         out(f"{f.key} = {f.value:.4g} (family {f.family_range[0]:g}-{f.family_range[1]:g}, factors {f.factors}: "
@@ -138,7 +141,8 @@ def add_pump_parsers(sub) -> None:
                    help="compare the measured pressure with the blocked pressure rise or the pressure at the "
                         "operating point (default: blocked)")
     c.add_argument("--out", required=True,
-                   help="output directory for calibration.json, calibrated_pump_curve.csv, calibration.png")
+                   help="output directory for calibration.json, calibrated_pump_curve.csv, calibration.png and the "
+                        "pump file calibrated_pump.json (ehdflow ring --pump-file)")
     add_quiet_option(c)
     add_figure_option(c)
     c.set_defaults(func=_cmd_calibrate)

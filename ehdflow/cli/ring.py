@@ -49,6 +49,9 @@ def _common(p, command: str):
                    help="ehdflow pump curve (pump_curve.json, its pump_curve.csv or their folder: pairs, C_p, C_q, "
                         "voltage range and Δp–Q characteristic from the file), or a plain "
                         "voltage_kV,pressure_Pa,flow_rate_mL_min CSV (pairs from pump.curve_pairs)")
+    p.add_argument("--pump-file", default=None, metavar="JSON",
+                   help="pump file of `ehdflow calibrate` (calibrated_pump.json: pairs, Δp(Q) characteristic, "
+                        "calibrated C_p, C_q with intervals and provenance); not with --pump-table")
     p.add_argument("--extrapolate", default=None, choices=EXTRAPOLATIONS,
                    help="a drive outside the pump curve's voltage range: none (error, default pump.extrapolate), "
                         "constant (last row), linear (last segment) or fit (least-squares a V^2 + b V through the "
@@ -71,8 +74,15 @@ def _load(ns):
     from rom.params import load_params
     from rom.pump_report import response_summary
 
-    params = load_params(ns.params, pump_table=ns.pump_table,
-                         pump_options={"extrapolate": ns.extrapolate, "response": ns.pump_response})
+    options = {"extrapolate": ns.extrapolate, "response": ns.pump_response}
+    if getattr(ns, "pump_file", None):
+        from rom.pump_file import load_params_with_pump_file
+
+        if ns.pump_table:
+            raise CaseError("--pump-table", ns.pump_table, "unset with --pump-file (one pump drives the ring)")
+        params = load_params_with_pump_file(ns.params, ns.pump_file, options)
+    else:
+        params = load_params(ns.params, pump_table=ns.pump_table, pump_options=options)
     note = response_summary(params)["pump_response_note"]
     if note:
         print(f"NOTE: {note}", file=sys.stderr)

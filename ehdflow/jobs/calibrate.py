@@ -29,7 +29,10 @@ Writes ``calibration.json`` (the factors with their intervals, the calibrated
 curve's fitted aV² + bV, and the metadata of every ehdflow JSON),
 ``calibrated_pump_curve.csv`` (``voltage_kV,pressure_Pa,flow_rate_mL_min``,
 what ``ehdflow ring --pump-table`` and ``[pump] table`` read) and
-``calibration.png`` (the calibrated curve over the measured points).
+``calibration.png`` (the calibrated curve over the measured points) and, where the pair count is known (the
+pump_curve.json beside the CSV, or its per-pair column), the pump file ``calibrated_pump.json``
+(``rom.pump_file``: pairs, the Δp(Q) characteristic of ``pump_characteristic.csv``, the factors with their
+intervals and their provenance), what ``ehdflow ring --pump-file`` reads.
 """
 
 from __future__ import annotations
@@ -179,6 +182,7 @@ def calibrate_curve(simulated, measured, out, mode: str = "divide", against: str
     """
     from ehdflow.pump.calibrate import calibrate_factors
     from ehdflow.pump.table import read_measured_curve, read_simulated_curve
+    from rom.pump_file import PUMP_FILE, pump_file_document
 
     sim = read_simulated_curve(simulated, "simulated")
     Vm, Pm, Qm = read_measured_curve(measured, "--measured")
@@ -201,11 +205,20 @@ def calibrate_curve(simulated, measured, out, mode: str = "divide", against: str
               "simulated_sha256": _file_hash(simulated), "measured_sha256": _file_hash(measured),
               "parameter": parameter, "family": [str(f) for f in family],
               "family_sha256": [_file_hash(f) for f in family], "parameter_factors": parameter_factors}
+    pump_doc, pump_note = pump_file_document(simulated, measured, cal, what,
+                                             {"pressure_Pa": fp, "flow_rate_mL_min": fq, "voltage_unit": "kV"},
+                                             _file_hash)
+    if pump_doc is not None:
+        write_json_atomic(Path(out) / PUMP_FILE, with_metadata(pump_doc, config, tool="ehdflow calibrate"),
+                          nonfinite="error")
     write_json_atomic(Path(out) / "calibration.json", with_metadata(
         {"simulated": str(simulated), "measured": str(measured), **cal.as_dict(), "fitted_against": what,
          "voltages_used_kV": list(cal.voltages.used_kV), "voltages_note": cal.voltages.text,
          "load": _load_of(simulated) if what.startswith("operating") else None,
          "fits_after_calibration": {"pressure_Pa": fp, "flow_rate_mL_min": fq, "voltage_unit": "kV"},
          "parameter_fit": None if pfit is None else pfit.as_dict(),
-         "files": ["calibrated_pump_curve.csv", "calibration.png"]}, config, tool="ehdflow calibrate"))
+         "pump_file": PUMP_FILE if pump_doc is not None else None, "pump_file_note": pump_note,
+         "files": ["calibrated_pump_curve.csv", "calibration.png"] + ([PUMP_FILE] if pump_doc is not None else [])},
+        config, tool="ehdflow calibrate"))
+    cal = dataclasses.replace(cal, pump_file_note=pump_note)
     return cal if pfit is None else dataclasses.replace(cal, parameter=pfit)

@@ -141,6 +141,8 @@ class CalibrationResult:
     parameter: object = None
     #: the measured voltages the factors were fitted on (``VoltageOverlap``)
     voltages: VoltageOverlap | None = None
+    #: what became of the pump file (ehdflow.jobs.calibrate): written, or why not
+    pump_file_note: str | None = None
 
     def as_dict(self):
         out = {"Cp": self.Cp.as_dict(), "Cq": self.Cq.as_dict(), "factor_mode": self.factor_mode}
