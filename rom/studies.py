@@ -159,9 +159,19 @@ def duty_sweep(params, out_dir, voltage=4.5e3, frequency=5.0, duties=None, durat
 
 
 def time_response(params, out_dir, voltage=4.5e3, frequency=5.0, duty=0.7, duration=20.0,
-                  name="time_response"):
-    """Angular velocity vs time (Fig. 9c) or the sway at 50 % duty (Fig. 9b)."""
+                  name="time_response", animate_fps=None, uncertainty_samples=0, seed=0, progress=None):
+    """Angular velocity vs time (Fig. 9c) or the sway at 50 % duty (Fig. 9b), with linear speed, distance and cost
+    of transport (``rom.motion``).
+
+    ``animate_fps``: also write ``<name>.gif`` at this many frames per simulated second (``rom.animation``);
+    ``uncertainty_samples``, ``seed``: the pump curve's intervals sampled into an ω interval
+    (``rom.uncertainty``; 0: not estimated); ``progress(done, total, text)`` after the run and each sample."""
+    from rom.motion import motion_columns, motion_summary
+    from rom.uncertainty import angular_velocity_interval
+
     res = _run(params, voltage, frequency, duty, duration)
+    if progress:
+        progress(1, 1 + max(uncertainty_samples, 0), "nominal run")
     warn_flow(name, [(voltage, res.flow_ratio)])
     mo = classify(res, params)
     reg = mo.regime
@@ -171,7 +181,7 @@ def time_response(params, out_dir, voltage=4.5e3, frequency=5.0, duty=0.7, durat
     write_csv(out / f"{name}.csv", {
         "time_s": t, "ring_angle_rad": res.theta[:-1], "angular_velocity_rad_s": res.omega[:-1],
         "period_mean_angular_velocity_rad_s": w_avg, "slug_angle_rad": res.psi[:-1],
-        "pump_pressure_Pa": res.pressure[:-1], "voltage_kV": res.voltage[:-1] / KV})
+        "pump_pressure_Pa": res.pressure[:-1], "voltage_kV": res.voltage[:-1] / KV, **motion_columns(params, res)})
     fig, axes = new_figure(3, 1, sharex=True, figsize=(7, 7))
     axes[0].plot(t, res.omega[:-1], lw=0.6, label="instantaneous")
     axes[0].plot(t, w_avg, lw=2, label="period mean")
@@ -186,7 +196,21 @@ def time_response(params, out_dir, voltage=4.5e3, frequency=5.0, duty=0.7, durat
     summary = {**mo.summary(),
                "slug_angle_peak_to_peak_deg": float(np.degrees(np.ptp(res.psi[len(t) // 2:]))),
                "mode_switches": res.switches, "classifier": thresholds_summary(params.classifier),
-               **pump_flow_summary(params, res, voltage), "pump": pump_summary(params)}
+               **pump_flow_summary(params, res, voltage), "pump": pump_summary(params),
+               **motion_summary(params, res, mo)}
+
+    def sample(p):
+        return classify(_run(p, voltage, frequency, duty, duration), p).net_speed
+
+    step = (lambda i, n, text: progress(1 + i, 1 + n, text)) if progress else None
+    summary["uncertainty"] = angular_velocity_interval(params, voltage, uncertainty_samples, seed, sample,
+                                                       mo.net_speed, step)
+    if animate_fps:
+        from rom.animation import animation_summary, write_animation
+
+        path, frames = write_animation(out / f"{name}.gif", params, res, animate_fps,
+                                       title=f"{voltage / KV:g} kV, {frequency:g} Hz, duty {duty * 100:g} %")
+        summary["animation"] = animation_summary(path, frames)
     write_meta(out / f"{name}.json", params, name,
                {"voltage_V": voltage, "frequency_Hz": frequency, "duty": duty,
                 "duration_s": duration}, summary)

@@ -185,7 +185,32 @@ def _simulate(ns) -> int:
     dur = _duration("--duration-s", ns.duration_s, p) if ns.duration_s is not None else p.simulation.duration
     _periods("--frequency-Hz" if ns.frequency_Hz is not None else "drive.frequency_Hz", f, dur, d, p)
     _check_table(ns, p, [v])
-    return _report(studies.time_response(p, ns.out, v, f, d, dur, name=name), ns)
+    return _report(studies.time_response(p, ns.out, v, f, d, dur, name=name, **_simulate_extras(ns, p)), ns)
+
+
+def _simulate_extras(ns, params) -> dict:
+    """The animation, uncertainty and progress keywords of ``studies.time_response`` from the simulate options."""
+    fps = ns.animate_fps if ns.animate else None
+    if fps is not None and not (math.isfinite(fps) and 0 < fps <= 100):
+        raise CaseError("--animate-fps", fps, "frames per simulated second in (0, 100]")
+    n = ns.uncertainty_samples
+    if not (isinstance(n, int) and 0 <= n <= MAX_POINTS):
+        raise CaseError("--uncertainty-samples", n, f"an integer in [0, {MAX_POINTS}]")
+    return {"animate_fps": fps, "uncertainty_samples": n, "seed": ns.seed,
+            "progress": _progress(ns, params, "ring simulate")}
+
+
+def add_simulate_extras(p) -> None:
+    """``ring simulate``'s --animate, --animate-fps, --uncertainty-samples and --seed."""
+    p.add_argument("--animate", action="store_true",
+                   help="also write <name>.gif: ring, slug arc and contact point over time (rom.animation)")
+    p.add_argument("--animate-fps", type=float, default=10.0,
+                   help="animation frames per simulated second, real-time playback (default: %(default)s; "
+                        "lowered to at most 300 frames)")
+    p.add_argument("--uncertainty-samples", type=int, default=0, metavar="N",
+                   help="sample the pump curve's intervals (grid bands, statistical intervals, C_p/C_q intervals) "
+                        "N times into an interval of ω (default 0: not estimated; ~0.4 s per 10 s sample)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the uncertainty samples (default: %(default)s)")
 
 
 def _duty_sweep(ns) -> int:
@@ -326,6 +351,7 @@ def add_ring_parser(subparsers):
     p.add_argument("--duty", type=float, default=None, help="duty in (0, 1]")
     p.add_argument("--duration-s", type=float, default=None, help="simulated time [s]")
     p.add_argument("--name", default="time_response", help="output file stem")
+    add_simulate_extras(p)
     p.set_defaults(func=_simulate)
 
     p = sub.add_parser("duty-sweep", help="mean angular velocity vs duty (Fig. 9a)",
