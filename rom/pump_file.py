@@ -5,7 +5,8 @@ A pump file (``calibrated_pump.json``, strict JSON) keeps what a plain
 
 * ``scaling``: the pairs and their arrangement, and the calibration factors
   C_p, C_q with their factor mode (as ``pump_curve.json`` has it), plus
-  ``Cp_ci95`` / ``Cq_ci95`` (their 95 % intervals, or null);
+  ``Cp_ci95`` / ``Cq_ci95`` (their 95 % intervals, or null with ``Cp_ci95_note`` saying why: too few points,
+  or an interval unbounded above as with two measured voltages);
 * ``points``: one per simulated voltage, the unfactored per-pair blocked
   pressure rise and free flow (``pressure_per_pair_Pa``,
   ``flow_rate_per_pair_mL_min``), the calibrated pump values
@@ -150,11 +151,17 @@ def pump_file_document(simulated, measured, cal, fitted_against: str, fits: dict
         points.append(pt)
     response_path = folder / "pump_response.json"
     response = _json_or_none(response_path)
-    ci = {k: (None if f.ci95 is None else [float(c) for c in f.ci95]) for k, f in (("Cp", cal.Cp), ("Cq", cal.Cq))}
+    ci, ci_notes = {}, {}
+    for k, f in (("Cp", cal.Cp), ("Cq", cal.Cq)):
+        bounded = f.ci95 is not None and all(math.isfinite(c) for c in f.ci95)
+        ci[k] = [float(c) for c in f.ci95] if bounded else None
+        if not bounded:
+            ci_notes[f"{k}_ci95_note"] = ("not estimated: " + (f"{f.n} point(s) for 1 parameter" if f.ci95 is None
+                                                               else f"unbounded ({f.ci95[0]:.4g} to {f.ci95[1]})"))
     doc = {
         "format": FORMAT, "format_version": FORMAT_VERSION,
         "scaling": {"pairs": pairs, "arrangement": arrangement, "Cp": cal.Cp.value, "Cq": cal.Cq.value,
-                    "factor_mode": mode, "Cp_ci95": ci["Cp"], "Cq_ci95": ci["Cq"], "pairs_from": pairs_from,
+                    "factor_mode": mode, "Cp_ci95": ci["Cp"], "Cq_ci95": ci["Cq"], **ci_notes, "pairs_from": pairs_from,
                     "calibrated_against": str(measured)},
         "calibration": {**cal.as_dict(), "fitted_against": fitted_against,
                         "voltages_used_kV": list(cal.voltages.used_kV) if cal.voltages else None,
@@ -193,7 +200,7 @@ def _check_interval(d: dict, name: str, path) -> None:
     if ci is None:
         return
     _need(isinstance(ci, list) and len(ci) == 2 and all(_finite(c) and c > 0 for c in ci)
-          and ci[0] <= d[name] <= ci[1], f"scaling.{name}_ci95", ci,
+          and ci[0] <= d[name] * (1 + 1e-9) and d[name] * (1 - 1e-9) <= ci[1], f"scaling.{name}_ci95", ci,
           f"null or [low, high] with 0 < low <= {name} = {d[name]!r} <= high", path)
 
 

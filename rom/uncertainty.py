@@ -80,8 +80,11 @@ def interval_sources(params, voltage: float) -> tuple:
                                 "from": f"95 % interval of the a V² + b V fit of the {quantity} at {v / KV:g} kV"})
     if not getattr(curve, "bands", ()):
         notes.append("no grid band or statistical interval in the pump curve")
-    if not any(s["name"].endswith("_ci95") and s["name"][0] == "C" for s in sources):
+    if "calibrated_against" not in scaling:
         notes.append("no calibration-factor interval (a pump file of `ehdflow calibrate` carries them)")
+    for name in ("Cp", "Cq"):
+        if scaling.get(f"{name}_ci95_note"):
+            notes.append(f"{name} interval {scaling[f'{name}_ci95_note']}")
     return sources, notes
 
 

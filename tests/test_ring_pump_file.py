@@ -192,3 +192,18 @@ def test_pump_file_and_pump_table_together_are_refused(calibrated, tmp_path, cap
     f = str(calibrated[0] / "calibrated_pump.json")
     assert main(["ring", "simulate", "--pump-file", f, "--pump-table", f, "--out", str(tmp_path / "o")]) == 2
     assert "--pump-table" in capsys.readouterr().err
+
+
+def test_an_unbounded_factor_interval_is_null_with_its_reason(tmp_path):
+    """Two measured voltages that disagree in shape leave one degree of freedom: the interval of k = 1/C_p holds 0,
+    so C_p's is unbounded above; the pump file writes null and why, never an infinity."""
+    sim = write_curve_folder(tmp_path / "curve", volts=(1.0, 2.0))
+    P, Q = measured([1.0, 2.0])
+    (tmp_path / "m.csv").write_text(f"voltage_kV,pressure_Pa,flow_rate_mL_min\n1,{3 * P[0]},{Q[0]}\n2,{P[1]},{Q[1]}\n")
+    assert main(["calibrate", str(sim), "--measured", str(tmp_path / "m.csv"), "--out", str(tmp_path / "cal"),
+                 "--quiet"]) == 0
+    text = (tmp_path / "cal" / "calibrated_pump.json").read_text()
+    sc = json.loads(text)["scaling"]
+    assert sc["Cp_ci95"] is None and sc["Cp_ci95_note"].startswith("not estimated: unbounded")
+    assert sc["Cq_ci95"] == [pytest.approx(CQ), pytest.approx(CQ)]   # the flow is exact: a zero-width interval
+    assert "Infinity" not in text and check_pump_file(tmp_path / "cal" / "calibrated_pump.json")["scaling"] == sc

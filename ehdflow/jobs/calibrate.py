@@ -209,8 +209,7 @@ def calibrate_curve(simulated, measured, out, mode: str = "divide", against: str
                                              {"pressure_Pa": fp, "flow_rate_mL_min": fq, "voltage_unit": "kV"},
                                              _file_hash)
     if pump_doc is not None:
-        write_json_atomic(Path(out) / PUMP_FILE, with_metadata(pump_doc, config, tool="ehdflow calibrate"),
-                          nonfinite="error")
+        write_json_atomic(Path(out) / PUMP_FILE, with_metadata(pump_doc, config, tool="ehdflow calibrate"))
     write_json_atomic(Path(out) / "calibration.json", with_metadata(
         {"simulated": str(simulated), "measured": str(measured), **cal.as_dict(), "fitted_against": what,
          "voltages_used_kV": list(cal.voltages.used_kV), "voltages_note": cal.voltages.text,
