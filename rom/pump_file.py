@@ -66,24 +66,32 @@ def _cell(text):
 
 
 def _rows(path: Path) -> list[dict]:
-    text = path.read_text(encoding="utf-8").removeprefix("\ufeff")
+    """The rows of a CSV file as {column: text}; a CaseError when it cannot be read."""
+    from ehdflow.config.files import read_text
+
+    text = read_text(path, "pump file input", "a readable CSV file")
     lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
-    return [{(k or "").strip(): (v.strip() if isinstance(v, str) else v) for k, v in r.items()}
-            for r in csv.DictReader(io.StringIO("\n".join(lines)))]
+    try:
+        return [{(k or "").strip(): (v.strip() if isinstance(v, str) else v) for k, v in r.items()}
+                for r in csv.DictReader(io.StringIO("\n".join(lines)))]
+    except csv.Error as exc:
+        raise CaseError("pump file input", str(path), "a readable CSV file", str(exc)) from None
 
 
 def _json_or_none(path: Path):
     try:
-        return json.loads(path.read_text(encoding="utf-8")) if path.is_file() else None
+        d = json.loads(path.read_text(encoding="utf-8")) if path.is_file() else None
     except (OSError, ValueError):
         return None
+    return d if isinstance(d, dict) else None
 
 
 def _pairs_of(curve_json, rows) -> tuple:
     """(pairs, arrangement, where from) of a simulated curve: its pump_curve.json's scaling, else the CSV's
     unfactored over per-pair pressure (series); (None, None, why not) when neither is there."""
-    sc = (curve_json or {}).get("scaling") or {}
-    if isinstance(sc.get("pairs"), (int, float)) and sc["pairs"] > 0:
+    sc = (curve_json or {}).get("scaling")
+    sc = sc if isinstance(sc, dict) else {}
+    if _finite(sc.get("pairs")) and sc["pairs"] > 0:
         return float(sc["pairs"]), sc.get("arrangement", "series"), "pump_curve.json scaling"
     ratios = [_cell(r.get("pressure_unfactored_Pa")) / _cell(r.get("pressure_per_pair_Pa")) for r in rows
               if _cell(r.get("pressure_per_pair_Pa")) and _cell(r.get("pressure_unfactored_Pa")) is not None]
@@ -123,7 +131,13 @@ def pump_file_document(simulated, measured, cal, fitted_against: str, fits: dict
     """(pump-file dict or None, note) of a calibration: ``simulated`` the ehdflow pump_curve.csv, ``measured`` the
     measured CSV, ``cal`` the ``CalibrationResult``, ``fits`` the calibrated curve's fits, ``sha256(path)`` a
     file digest. None (with the reason) when the simulated curve's pair count is unknown."""
-    simulated, measured = Path(simulated), Path(measured)
+    try:
+        return _document(Path(simulated), Path(measured), cal, fitted_against, fits, sha256)
+    except (CaseError, TypeError, ValueError, KeyError, AttributeError, ZeroDivisionError) as exc:
+        return None, f"no pump file written: {exc}"
+
+
+def _document(simulated: Path, measured: Path, cal, fitted_against: str, fits: dict, sha256) -> tuple:
     folder = simulated.parent
     curve_json = _json_or_none(folder / "pump_curve.json")
     rows = _rows(simulated)

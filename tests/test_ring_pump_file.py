@@ -133,7 +133,7 @@ def test_the_ring_reads_the_pump_file_as_calibrated(calibrated):
 def test_ring_simulate_with_the_pump_file_names_model_and_calibration(calibrated, tmp_path, capsys):
     out = calibrated[0]
     args = ["ring", "simulate", "--pump-file", str(out / "calibrated_pump.json"), "--voltage-kV", "3",
-            "--duration-s", "2", "--out", str(tmp_path / "o")]
+            "--duration-s", "1", "--out", str(tmp_path / "o")]
     assert main(args) == 0
     cap = capsys.readouterr()
     summary = json.loads((tmp_path / "o" / "time_response.json").read_text())["summary"]
@@ -148,7 +148,7 @@ def test_ring_simulate_with_the_pump_file_names_model_and_calibration(calibrated
     speeds = []
     for flag in ("--pump-file", "--pump-table"):
         assert main(["ring", "simulate", flag, str(out / "calibrated_pump.json"), "--pump-response", resp,
-                     "--voltage-kV", "3", "--duration-s", "2", "--quiet", "--out", str(tmp_path / flag)]) == 0
+                     "--voltage-kV", "3", "--duration-s", "1", "--quiet", "--out", str(tmp_path / flag)]) == 0
         speeds.append(json.loads((tmp_path / flag / "time_response.json").read_text())["summary"][
             "steady_angular_velocity_rad_s"])
     assert speeds[0] == pytest.approx(speeds[1], rel=1e-12) and speeds[0] == pytest.approx(
@@ -207,3 +207,13 @@ def test_an_unbounded_factor_interval_is_null_with_its_reason(tmp_path):
     assert sc["Cp_ci95"] is None and sc["Cp_ci95_note"].startswith("not estimated: unbounded")
     assert sc["Cq_ci95"] == [pytest.approx(CQ), pytest.approx(CQ)]   # the flow is exact: a zero-width interval
     assert "Infinity" not in text and check_pump_file(tmp_path / "cal" / "calibrated_pump.json")["scaling"] == sc
+
+
+def test_a_sweep_with_the_pump_file_tags_its_progress_with_the_model(calibrated, tmp_path, capsys):
+    f = str(calibrated[0] / "calibrated_pump.json")
+    assert main(["ring", "duty-sweep", "--pump-file", f, "--voltage-kV", "3", "--points", "2", "--duration-s", "1",
+                 "--out", str(tmp_path / "d")]) == 0
+    err = capsys.readouterr().err
+    assert "ring duty-sweep: 2/2 duties" in err and "[flow-limited pump table]" in err
+    s = json.loads((tmp_path / "d" / "duty_sweep.json").read_text())["summary"]
+    assert s["pump"]["curve"] == f"pump file {f}" and "C_q = 0.02" in s["pump"]["calibration"]
