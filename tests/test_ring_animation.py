@@ -95,3 +95,11 @@ def test_simulate_animate_writes_the_gif_and_linear_speed(tmp_path):
     assert s["distance_travelled_mm"] > float(last["ring_centre_position_mm"]) > 0   # the CSV stops a sample early
     assert s["cost_of_transport"] is None and s["cost_of_transport_note"].startswith("not available")
     assert s["uncertainty"]["estimated"] is False and "not estimated" in s["uncertainty"]["note"]
+
+
+@pytest.mark.parametrize("flag, value", [("--animate-fps", "0"), ("--animate-fps", "nan"),
+                                         ("--uncertainty-samples", "-1")])
+def test_bad_animation_and_sample_options_are_named(tmp_path, capsys, flag, value):
+    assert main(["ring", "simulate", "--animate", flag, value, "--duration-s", "0.5", "--out", str(tmp_path)]) == 2
+    assert flag in capsys.readouterr().err
+    assert not (tmp_path / "time_response.gif").exists()
