@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ehdflow.config.units import MM
+from ehdflow.config.units import KV, MM
 
 NOT_AVAILABLE = "not available: the pump curve carries no current (eqs. 8-9 have none; an ehdflow pump curve or " \
                 "pump file does)"
@@ -49,8 +49,13 @@ def electrical_power(params, res) -> tuple:
     v = np.abs(np.asarray(res.voltage)[sel])
     current = np.array([curve.current_per_pair(x) for x in v])
     wet = np.array([model.wetted_pairs(p) for p in np.asarray(res.phi)[sel]])
-    return float(np.mean(v * current * wet)), ("V(t) × current per pair of the pump curve × wetted pairs, averaged "
-                                               "over the classifier window (current not calibrated)")
+    note = "V(t) × current per pair of the pump curve × wetted pairs, averaged over the classifier window " \
+           "(current not calibrated)"
+    last = getattr(curve, "voltage_range", (0.0, np.inf))[1]
+    if v.size and v.max() > last * (1 + 1e-9):
+        note += (f"; above the curve's last row ({last / KV:g} kV) the current is held at that row's value "
+                 "(an underestimate: it grows with V)")
+    return float(np.mean(v * current * wet)), note
 
 
 def motion_summary(params, res, motion) -> dict:

@@ -109,3 +109,14 @@ def test_simulate_reports_the_interval_and_the_cost_of_transport(pump_file, tmp_
     assert s["electrical_power_W"] == pytest.approx(0.7 * 3e3 * 1.5e-6 * wet, rel=0.02)
     v = s["steady_linear_speed_mm_s"] * 1e-3
     assert s["cost_of_transport"] == pytest.approx(s["electrical_power_W"] / (6.05e-3 * 9.81 * abs(v)), rel=1e-3)
+
+
+def test_beyond_the_curve_the_current_is_held_and_the_power_says_so(pump_file):
+    from rom.motion import electrical_power
+
+    p = load_params_with_pump_file(None, pump_file, {"extrapolate": "constant"})
+    res = studies._run(p, 6.0 * KV, 5.0, 0.7, 1.0)
+    power, note = electrical_power(p, res)
+    wet = sum(p.electrodes.pairs) * slug_geometry(p).half_angle / math.pi
+    assert power == pytest.approx(0.7 * 6e3 * 2.5e-6 * wet, rel=0.02)   # 0.5 µA/kV × 5 kV, the last row's
+    assert "above the curve's last row (5 kV) the current is held" in note
