@@ -209,7 +209,7 @@ def add_simulate_extras(p) -> None:
                         "lowered to at most 300 frames)")
     p.add_argument("--uncertainty-samples", type=int, default=0, metavar="N",
                    help="sample the pump curve's intervals (grid bands, statistical intervals, C_p/C_q intervals) "
-                        "N times into an interval of ω (default 0: not estimated; ~0.4 s per 10 s sample)")
+                        "N times into an interval of ω (default 0: not estimated; 0.4-2.5 s per 10 s sample)")
     p.add_argument("--seed", type=int, default=0, help="seed of the uncertainty samples (default: %(default)s)")
 
 
