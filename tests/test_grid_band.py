@@ -197,7 +197,7 @@ def test_the_plot_draws_and_names_both_intervals(stored, tmp_path, monkeypatch, 
     samples = [{"branch": "blocked", "flow_state": "time_averaged", "pressure_rise_per_pair_Pa_ci95": 0.3}]
     rows = pump_rows(case, {0: [record(1.0), record(2.0, characteristic=samples), record(3.0)]})
     seen = {}
-    monkeypatch.setattr(report, "save_figure", lambda fig, path: seen.update(fig=fig))
+    monkeypatch.setattr(report, "save_figure", lambda fig, path, **kw: seen.update(fig=fig))
     report.plot_curve(tmp_path / "pump_curve.png", case, rows)
     top, bottom = seen["fig"].axes[:2]
     labels = [t.get_text() for t in top.get_legend().get_texts()]

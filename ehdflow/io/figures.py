@@ -2,7 +2,9 @@
 
 - ``new_figure(...)``: ``plt.subplots`` on the Agg backend under the project
   style (``STYLE``: sizes, grid, colour cycle, constrained layout);
-- ``save_figure(fig, path)``: PNG at ``DPI`` (200) and, when a vector format
+- ``save_figure(fig, path, metadata=...)``: PNG at ``DPI`` (200), with the
+  text chunks ``metadata`` (``read_png_text`` reads them back: what a figure
+  drew, its scaling) and, when a vector format
   is chosen (``--figure-format svg|pdf``, i.e. ``set_figure_format`` or the
   environment variable ``EHDFLOW_FIGURE_FORMAT`` that worker processes
   inherit), the same figure as ``path.with_suffix(".svg"|".pdf")`` beside it
@@ -76,22 +78,37 @@ def outside_legend(ax, **kw):
     return ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0, **kw)
 
 
-def save_figure(fig, path, dpi: int = DPI, **kw) -> Path:
-    """Save ``fig`` as PNG at ``path`` (and in the chosen vector format beside it), atomically; close it."""
+def save_figure(fig, path, dpi: int = DPI, metadata: dict | None = None, **kw) -> Path:
+    """Save ``fig`` as PNG at ``path`` (and in the chosen vector format beside it), atomically; close it.
+
+    ``metadata``: {key: text} written into the PNG's text chunks (``read_png_text`` reads them back), its
+    ``Title`` also into the vector file's metadata."""
     import matplotlib.pyplot as plt
 
     path = Path(path)
     kw.setdefault("bbox_inches", "tight")
+    meta = {str(k): str(v) for k, v in (metadata or {}).items()}
     try:
         with atomic_path(path) as tmp:
-            fig.savefig(tmp, dpi=dpi, **kw)
+            fig.savefig(tmp, dpi=dpi, **({"metadata": meta} if meta and path.suffix.lower() == ".png" else {}),
+                        **kw)
         fmt = figure_format()
         if fmt != "png" and path.suffix.lower() == ".png":
+            extra = {"metadata": {"Title": meta["Title"]}} if "Title" in meta else {}
             with atomic_path(path.with_suffix("." + fmt)) as tmp:
-                fig.savefig(tmp, format=fmt, **kw)
+                fig.savefig(tmp, format=fmt, **extra, **kw)
     finally:
         plt.close(fig)
     return path
+
+
+def read_png_text(path) -> dict:
+    """The text chunks of a PNG file (what ``save_figure(..., metadata=...)`` wrote): {key: text}."""
+    from PIL import Image
+
+    with Image.open(path) as im:
+        im.load()
+        return dict(getattr(im, "text", {}) or {})
 
 
 def series_label(name: str) -> str:

@@ -33,6 +33,7 @@ def _validity(pump: dict) -> list[dict]:
     if not pump:
         return []
     return validity_warnings([{"voltage_kV": None, "one_way_adequate": pump.get("one_way_adequate"),
+                               "coupling_adequate": pump.get("coupling_adequate"),
                                "efficiency": pump.get("efficiency_matched"),
                                "electric_reynolds": pump.get("electric_reynolds")}])
 

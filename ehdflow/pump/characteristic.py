@@ -8,15 +8,20 @@ the same flow, Δp_pump(Q) = N Δp_pair(Q) (ideal staging: no interaction
 between pairs, no inlet/outlet loss); in parallel they add flow at the same
 pressure, Q_pump = N Q_pair.
 
-Between samples Δp(Q) is the monotone piecewise-cubic (PCHIP) interpolant of
-Fritsch & Carlson (SIAM J. Numer. Anal. 17, 1980): it keeps the samples'
-monotonicity and reproduces a straight line exactly. The electrical power is
-interpolated linearly.
+Between samples Δp(Q) is linear, as pump_characteristic.png draws it:
+nothing was computed between two states, so nothing (no dip, no hump) is
+invented there; a straight line is reproduced exactly. The electrical power
+is interpolated linearly too.
 
-The operating point on a load Δp_load(Q) (``ehdflow.pump.load``) is the root
+The operating point on a load Δp_load(Q) (``ehdflow.pump.load``) is a root
 of Δp_pump(Q) = Δp_load(Q) on [0, Q₀]: the pump's pressure falls and the
-load's rises with Q, so a monotone characteristic has exactly one. Its
-hydraulic power is Q_op Δp_op and its efficiency Q_op Δp_op / P(Q_op).
+load's rises with Q, so a monotone characteristic has exactly one. A
+characteristic that is not monotone can cut a load more than once: every
+intersection is found (``OperatingPoint.intersections``), each with its
+stability (stable where the pump's pressure falls faster with Q than the
+load's rises, d(Δp_pump − Δp_load)/dQ < 0), and the one of largest flow is
+the reported point. Its hydraulic power is Q_op Δp_op and its efficiency
+Q_op Δp_op / P(Q_op).
 """
 
 from __future__ import annotations
@@ -24,7 +29,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.interpolate import PchipInterpolator
 from scipy.optimize import brentq
 
 
@@ -69,8 +73,8 @@ class Characteristic:
         return float(np.max(np.abs(self.pressure_rise - line)) / abs(self.blocked_pressure_rise))
 
     def pressure(self, q):
-        """Δp [Pa] at flow rate ``q`` [m³/s] (PCHIP; q within [0, Q₀])."""
-        return PchipInterpolator(self.flow_rate, self.pressure_rise, extrapolate=True)(q)
+        """Δp [Pa] at flow rate ``q`` [m³/s]: linear between the samples (q within [0, Q₀])."""
+        return np.interp(q, self.flow_rate, self.pressure_rise)
 
     def power(self, q):
         """Electrical power [W] at ``q`` (linear between samples)."""
@@ -99,24 +103,34 @@ class OperatingPoint:
     efficiency: float
     roots: tuple = ()
     notes: list = field(default_factory=list)
+    #: every intersection with the load, ascending in Q: ``Intersection`` (one for a monotone characteristic)
+    intersections: tuple = ()
+
+
+@dataclass(frozen=True)
+class Intersection:
+    """One crossing of a characteristic with a load: Q [m³/s], Δp [Pa], and whether it is stable (the pump's
+    pressure falls faster with Q than the load's rises there)."""
+
+    flow_rate: float
+    pressure_rise: float
+    stable: bool
 
 
 def operating_point(ch: Characteristic, load) -> OperatingPoint:
-    """Root of Δp_pump(Q) = Δp_load(Q) on [0, Q₀] (``load.pressure_drop(Q)`` [Pa] of Q [m³/s]).
+    """Roots of Δp_pump(Q) = Δp_load(Q) on [0, Q₀] (``load.pressure_drop(Q)`` [Pa] of Q [m³/s]).
 
-    Every sign change of the difference on the PCHIP is bracketed and solved
-    (Brent); a non-monotone characteristic can cross a load more than once, in
-    which case the point reported is the one of largest flow and ``notes``
-    names the others.
+    Every sign change of the difference on the straight segments between the samples is bracketed and solved
+    (Brent); a non-monotone characteristic can cross a load more than once: then every crossing is in
+    ``intersections`` (and ``roots``), the point reported is the one of largest flow and ``notes`` says so.
     """
     q0 = ch.free_flow_rate
     notes = []
     if ch.blocked_pressure_rise <= 0 or q0 <= 0:
         return OperatingPoint(0.0, 0.0, 0.0, float(ch.power(0.0)), 0.0, (), ["the pump does not pump (Δp₀ or Q₀ <= 0)"])
-    pump = PchipInterpolator(ch.flow_rate, ch.pressure_rise)
 
     def f(q):
-        return float(pump(q)) - float(load.pressure_drop(q))
+        return float(ch.pressure(q)) - float(load.pressure_drop(q))
 
     grid = np.unique(np.concatenate([ch.flow_rate, np.linspace(0.0, q0, 513)]))
     vals = np.array([f(q) for q in grid])
@@ -131,13 +145,22 @@ def operating_point(ch: Characteristic, load) -> OperatingPoint:
     roots = sorted(set(roots))
     if not roots:  # a load that takes no pressure at Q₀ (R = 0): the free flow
         roots = [q0]
+    crossings = tuple(Intersection(r, float(ch.pressure(r)), _stable(f, r, q0)) for r in roots)
     if len(roots) > 1:
-        notes.append("the characteristic crosses the load at " + ", ".join(f"{r:.4g}" for r in roots)
-                     + " m³/s (not monotone): the largest flow is reported")
+        notes.append(f"the characteristic crosses the load {len(roots)} times, at "
+                     + ", ".join(f"{r:.4g}" for r in roots) + " m³/s (not monotone): the largest flow is reported")
     if not ch.monotone:
         notes.append("the characteristic is not monotone (Δp rises with Q somewhere)")
     q = roots[-1]
-    dp = float(pump(q))
+    dp = float(ch.pressure(q))
     p_el = float(ch.power(q))
     p_h = q * dp
-    return OperatingPoint(q, dp, p_h, p_el, p_h / p_el if p_el > 0 else float("nan"), tuple(roots), notes)
+    return OperatingPoint(q, dp, p_h, p_el, p_h / p_el if p_el > 0 else float("nan"), tuple(roots), notes,
+                          crossings)
+
+
+def _stable(f, q, q0) -> bool:
+    """True when Δp_pump − Δp_load falls through its root ``q`` (one-sided differences at the ends of [0, Q₀])."""
+    h = 1e-6 * q0
+    lo, hi = max(q - h, 0.0), min(q + h, q0)
+    return bool(f(hi) - f(lo) < 0) if hi > lo else True

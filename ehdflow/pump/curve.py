@@ -74,6 +74,7 @@ def point_record(case, problem, pt, voltage) -> dict:
         "wall_time_s": pt.wall_time,
         "coupling": s["coupling"],
         "one_way_adequate": s["one_way_adequate"],
+        "coupling_adequate": s.get("coupling_adequate"),
         "two_way_change_dp0": s.get("two_way_change_dp0"),
         "two_way_change_Q0": s.get("two_way_change_Q0"),
         "validity_warnings": "; ".join(s.get("validity_warnings", [])),
@@ -190,6 +191,8 @@ def pump_rows(case, per_level, breakdown=None, study=None) -> list[dict]:
                 row[f"{name}_richardson_{'Pa' if name == 'pressure' else 'mL_min'}"] = g.extrapolated * factor
                 row[f"{name}_observed_order"] = g.order
         row.update(interval_columns(rec, row))
+        row.update(state_columns(rec))
+        row.update(coupling_columns(rec))
         row.update(grid_band_columns(row, study, grid))
         row.update(operating_columns(case, rec))
         if breakdown is not None:
@@ -234,12 +237,17 @@ def pump_curve(case, out=None, cache_dir=None, breakdown=None, progress=None, de
     return CurveRun(rows, per_level, summary)
 
 
+#: the ``*_average_status`` of a state that is steady: it has no statistical interval (its cells are empty)
+STEADY_STATUS = "not estimated (steady state)"
+
+
 def interval_columns(rec, row) -> dict:
     """The 95 % half-width of the mean of a time-averaged Δp₀ (the blocked state) and Q₀ (the free state), in
     the units and scaling of the row's ``pressure_Pa`` and ``flow_rate_mL_min``: ``dp0_ci95_Pa``,
     ``Q0_ci95_mL_min``; the half-widths at the stated confidence ``dp0_ci_Pa``, ``Q0_ci_mL_min`` with
-    ``average_confidence``; the statuses ``dp0_average_status``, ``Q0_average_status`` (None, an empty cell,
-    for a steady state, and for the half-widths of a ``too_short`` run, which has none)."""
+    ``average_confidence``; the statuses ``dp0_average_status``, ``Q0_average_status``: a time average's
+    (converged, imprecise, drifting, too_short), or ``STEADY_STATUS`` for a steady state, whose half-width
+    cells are empty (so are a ``too_short`` run's, which has none)."""
     samples = {c.get("branch"): c for c in rec.get("characteristic") or []}
     blocked, free = samples.get("blocked", {}), samples.get("free", {})
     per_p, per_q = rec["pressure_per_pair_Pa"], rec["flow_rate_per_pair_mL_min"]
@@ -249,6 +257,12 @@ def interval_columns(rec, row) -> dict:
     def scaled(c, key, s):       # no interval (a too_short run's is infinite): an empty cell
         return None if c.get(key) is None or s is None or not math.isfinite(c[key]) else c[key] * s
 
+    def status(c):
+        if c.get("average_status"):
+            return c["average_status"]
+        state = c.get("flow_state") or rec.get("flow_state")
+        return None if state == "time_averaged" else STEADY_STATUS
+
     dp0, q0 = INTERVAL_COLUMNS
     conf = blocked.get("average_confidence", free.get("average_confidence"))
     return {dp0: scaled(blocked, "pressure_rise_per_pair_Pa_ci95", sp),
@@ -256,7 +270,35 @@ def interval_columns(rec, row) -> dict:
             "dp0_ci_Pa": scaled(blocked, "pressure_rise_per_pair_Pa_ci", sp),
             "Q0_ci_mL_min": scaled(free, "flow_rate_per_pair_mL_min_ci", sq),
             "average_confidence": conf,
-            "dp0_average_status": blocked.get("average_status"), "Q0_average_status": free.get("average_status")}
+            "dp0_average_status": status(blocked), "Q0_average_status": status(free)}
+
+
+#: the states whose flow state has a column of its own: those Q₀, the efficiency (Q₀/2) and Δp₀ come from
+NAMED_STATES = ("free", "loaded", "blocked")
+
+
+def state_columns(rec) -> dict:
+    """The flow state of every state of a row (``flow_state`` is the least steady of them): ``flow_states``
+    (``branch: state`` of each, free to blocked, ``; ``-separated) and ``free_flow_state``,
+    ``loaded_flow_state``, ``blocked_flow_state`` (an empty cell where the row has no such state)."""
+    samples = rec.get("characteristic") or []
+    states = {c.get("branch"): c.get("flow_state") for c in samples}
+    out = {"flow_states": "; ".join(f"{c.get('branch')}: {c.get('flow_state')}" for c in samples) or None}
+    out.update({f"{b}_flow_state": states.get(b) for b in NAMED_STATES})
+    return out
+
+
+def coupling_columns(rec) -> dict:
+    """What the row's coupling is worth (``ehdflow.pump.pair.coupling_adequacy``): ``one_way_adequate`` (would
+    the one-way approximation hold here, Re_E = ``electric_reynolds`` < 0.05, whatever coupling was solved)
+    and ``coupling_adequate`` (does the coupling that was solved hold). From the record's Re_E and coupling,
+    so a record cached before the second column existed gets both."""
+    from ehdflow.pump.pair import coupling_adequacy
+
+    re_e = rec.get("electric_reynolds")
+    if not isinstance(re_e, (int, float)) or math.isnan(re_e):
+        return {k: rec.get(k) for k in ("one_way_adequate", "coupling_adequate")}
+    return coupling_adequacy(str(rec.get("coupling", "")), float(re_e))
 
 
 def _average_columns(sample, depth) -> dict:

@@ -76,12 +76,32 @@ def characteristic_rows(case, rows) -> list[dict]:
     return out
 
 
+def _joined(values) -> str:
+    """Several numbers in one CSV cell: ``number_text`` of each, ``; ``-separated."""
+    from ehdflow.io.tables import number_text
+
+    return "; ".join(number_text(v) for v in values)
+
+
+def _listed(op) -> list[dict]:
+    """The intersections of an ``OperatingPoint`` as pump_curve.json lists them (mL/min, Pa)."""
+    n = len(op.intersections)
+    return [{"flow_rate_mL_min": i.flow_rate / ML_PER_MIN, "pressure_Pa": i.pressure_rise, "stable": i.stable,
+             "reported": k == n - 1} for k, i in enumerate(op.intersections)]
+
+
 def operating_columns(case, rec) -> dict:
     """The operating point of one record on the case's load, as ``pump_curve.csv`` columns ({} without a load).
 
     ``operating_*_unfactored_*``, the powers and the efficiency: the model's pump (ideal staging, no factors) on
     the load; ``operating_flow_rate_mL_min`` and ``operating_pressure_Pa``: the pump of ``pump_curve.csv`` (its
-    characteristic with the factors applied) on the same load."""
+    characteristic with the factors applied) on the same load. A characteristic that is not monotone can cut
+    the load more than once: ``operating_points_count`` says how often (the factored pump),
+    ``operating_flow_rates_mL_min``, ``operating_pressures_Pa`` and ``operating_points_stable`` list every
+    intersection in one cell each (``; ``-separated, ascending in Q; the reported point is the last, the
+    largest flow); ``operating_points_unfactored_count`` and the ``*_unfactored_*`` lists the same for the
+    model's pump; ``operating_intersections`` and ``operating_intersections_unfactored`` (pump_curve.json
+    only) hold them as lists of {flow_rate_mL_min, pressure_Pa, stable, reported}."""
     load = load_from_case(case)
     if load is None:
         return {}
@@ -99,6 +119,16 @@ def operating_columns(case, rec) -> dict:
         "operating_flow_fraction": op.flow_rate / model.free_flow_rate if model.free_flow_rate else float("nan"),
         "operating_flow_rate_mL_min": fac.flow_rate / ML_PER_MIN,
         "operating_pressure_Pa": fac.pressure_rise,
+        "operating_points_count": len(fac.intersections),
+        "operating_flow_rates_mL_min": _joined(i.flow_rate / ML_PER_MIN for i in fac.intersections),
+        "operating_pressures_Pa": _joined(i.pressure_rise for i in fac.intersections),
+        "operating_points_stable": "; ".join(str(i.stable).lower() for i in fac.intersections),
+        "operating_points_unfactored_count": len(op.intersections),
+        "operating_flow_rates_unfactored_mL_min": _joined(i.flow_rate / ML_PER_MIN for i in op.intersections),
+        "operating_pressures_unfactored_Pa": _joined(i.pressure_rise for i in op.intersections),
+        "operating_points_unfactored_stable": "; ".join(str(i.stable).lower() for i in op.intersections),
+        "operating_intersections": _listed(fac),
+        "operating_intersections_unfactored": _listed(op),
         "operating_point_note": "; ".join(op.notes),
     }
 

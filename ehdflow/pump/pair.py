@@ -81,7 +81,7 @@ def pair_pump_point(problem, case, voltage: float, model, state=None, log=None) 
     # flag the point rather than report an efficiency that violates energy conservation.
     exact = case.flow.coupling == "two_way" and not model.convects_charge
     scalars["coupling"] = "two_way (no charge convection in the model)" if exact else case.flow.coupling
-    scalars["one_way_adequate"] = bool(case.flow.coupling != "one_way" or scalars["electric_reynolds"] < ONE_WAY_RE_E)
+    scalars.update(coupling_adequacy(case.flow.coupling, scalars["electric_reynolds"]))
     scalars["validity_warnings"] = validity_warnings(case, scalars)
     if history:
         scalars["two_way_change_dp0"] = (dp0 - one_way[0]) / one_way[0] if one_way[0] else float("nan")
@@ -91,6 +91,14 @@ def pair_pump_point(problem, case, voltage: float, model, state=None, log=None) 
                for k, (q, dp) in enumerate(zip(pc.flow_rates, pc.pressure_rises))]
     return PumpPoint(voltage, electric, pc, scalars, history, time.perf_counter() - t0, state=electric.state,
                      characteristic_samples=samples)
+
+
+def coupling_adequacy(coupling: str, electric_reynolds: float) -> dict:
+    """``one_way_adequate``: would the one-way approximation hold at this point (Re_E < ``ONE_WAY_RE_E``),
+    whatever coupling was solved; ``coupling_adequate``: does the coupling that was solved hold (two-way and
+    Picard always, one-way only where ``one_way_adequate``)."""
+    one_way = bool(electric_reynolds < ONE_WAY_RE_E)
+    return {"one_way_adequate": one_way, "coupling_adequate": one_way if coupling == "one_way" else True}
 
 
 def point_scalars(case, problem, voltage, dp0, q0, mean_velocity, linearity_deviation, electric, current, power,
@@ -242,7 +250,7 @@ def coupled_pump_point(problem, case, voltage: float, model, state=None, log=Non
         "current_free_A_m": free.power["emitter_current_A_m"],
         "current_blocked_A_m": blocked.power["emitter_current_A_m"],
         "energy_identity_residual": max(st.power["energy_identity_residual"] for st in states.values()),
-        "one_way_adequate": True,
+        **coupling_adequacy("two_way", scalars["electric_reynolds"]),
     })
     for name, st in states.items():
         scalars[f"{name}_flow_state"] = st.flow_state

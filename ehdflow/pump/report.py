@@ -33,7 +33,9 @@ EFFICIENCY_LIMIT = 1.0
 def validity_warnings(rows) -> list[dict]:
     """Rows outside the model's validity, one warning per kind, naming the voltages and the key to change.
 
-    Kinds: ``one_way_coupling`` (``one_way_adequate`` false), ``efficiency_above_1`` (``efficiency`` > 1),
+    Kinds: ``one_way_coupling`` (``coupling_adequate`` false: one-way coupling solved where Re_E >= 0.05; a row
+    without that column: ``one_way_adequate`` false), ``multiple_operating_points`` (the characteristic cuts the
+    load more than once: every intersection is in the row), ``efficiency_above_1`` (``efficiency`` > 1),
     the pump point's own ``validity_warnings`` (one kind per message), ``extrapolated`` (a row with
     ``extrapolated`` true, e.g. a pump table used beyond its range).
     """
@@ -42,7 +44,7 @@ def validity_warnings(rows) -> list[dict]:
         return f" at {', '.join(f'{x:g}' for x in v)} kV" if v else ""
 
     out = []
-    bad = [r for r in rows if r.get("one_way_adequate") is False]
+    bad = [r for r in rows if _coupling_inadequate(r)]
     if bad:
         out.append({"kind": "one_way_coupling", "key": "flow.coupling",
                     "voltages_kV": [r.get("voltage_kV") for r in bad],
@@ -71,6 +73,22 @@ def validity_warnings(rows) -> list[dict]:
     for msg, sel in own.items():
         out.append({"kind": f"pump_point: {msg}", "key": None, "voltages_kV": [r.get("voltage_kV") for r in sel],
                     "message": f"{msg}{at(sel)}"})
+    def crossings(r):
+        return max((r.get(k) for k in ("operating_points_count", "operating_points_unfactored_count")
+                    if isinstance(r.get(k), int)), default=0)
+
+    bad = [r for r in rows if crossings(r) > 1]
+    if bad:
+        where = "; ".join(f"{r.get('voltage_kV'):g} kV: Q = {r.get('operating_flow_rates_mL_min')} mL/min"
+                          + (f" (unfactored {r.get('operating_flow_rates_unfactored_mL_min')})"
+                             if r.get("operating_points_unfactored_count") != r.get("operating_points_count")
+                             else "") for r in bad)
+        out.append({"kind": "multiple_operating_points", "key": "load",
+                    "voltages_kV": [r.get("voltage_kV") for r in bad],
+                    "message": f"the characteristic is not monotone and cuts the load more than once ({where}; "
+                               "pump_curve.csv operating_flow_rates_mL_min, operating_points_stable): the row "
+                               "reports the largest flow, and which one the pump runs at depends on how it "
+                               "starts"})
     bad = [r for r in rows if r.get("extrapolated")]
     if bad:
         out.append({"kind": "extrapolated", "key": "pump.voltage_max_kV",
@@ -78,6 +96,14 @@ def validity_warnings(rows) -> list[dict]:
                     "message": f"values extrapolated beyond their table{at(bad)}; extend the table or lower "
                                "pump.voltage_max_kV"})
     return out
+
+
+def _coupling_inadequate(row) -> bool:
+    """True for a row whose solved coupling does not hold (``coupling_adequate`` false; a row without that column,
+    e.g. of an older record: ``one_way_adequate`` false)."""
+    if "coupling_adequate" in row and row["coupling_adequate"] is not None:
+        return row["coupling_adequate"] is False
+    return row.get("one_way_adequate") is False
 
 
 def is_paper_pump(case) -> bool:
@@ -117,12 +143,14 @@ def curve_summary(case, rows, wall_time: float, study=None) -> dict:
                        "flow_rate_mL_min": {"a": PAPER_EQ9[0], "b": PAPER_EQ9[1], "source": "eq. 9"}},
         "numerical_uncertainty": uncertainty_summary(rows, study, section_dict(case.grid), INTERVAL_COLUMNS),
         "breakdown_marked": [r["voltage_kV"] for r in rows if r.get("breakdown_verdict") not in (None, "safe")],
-        "one_way_coupling_inadequate_at_kV": [r["voltage_kV"] for r in rows if r.get("one_way_adequate") is False],
+        "one_way_coupling_inadequate_at_kV": [r["voltage_kV"] for r in rows if _coupling_inadequate(r)],
         "validity_warnings": validity_warnings(rows),
-        "coupling_note": "one_way_adequate is false where the electric Reynolds number U0/(K V/G) >= 0.05: the "
-                         "charge is not convected although the flow outruns the ion drift, so Q0 (and the "
-                         "efficiency, which can then exceed 1) are upper estimates; use flow.coupling = "
-                         "'two_way' or a load that limits the flow",
+        "coupling_note": "one_way_adequate is false where the electric Reynolds number Re_E = U0/(K V/G) >= 0.05 "
+                         "(whatever coupling was solved): there the flow outruns the ion drift, and a one-way "
+                         "solve, which does not convect the charge, makes Q0 (and the efficiency, which can then "
+                         "exceed 1) upper estimates. coupling_adequate says whether the coupling that was solved "
+                         "holds: always for two_way and picard, for one_way only where one_way_adequate; use "
+                         "flow.coupling = 'two_way' or a load that limits the flow where it is false",
         "paper_pump": is_paper_pump(case),
         "points": rows, "wall_time_s": wall_time,
     }
@@ -143,11 +171,49 @@ def grid_band_label(rows) -> str:
     return "grid band (stored grid study" + ("; end value held beyond its range)" if held else ")")
 
 
+def scaling_text(case) -> str:
+    """The one scaling of pump_curve.png and pump_characteristic.png, as their titles state it: ``per pump: N
+    pairs in series, Δp / C_p, Q / C_q (C_p = …, C_q = …)`` or ``…, unfactored``."""
+    s = PumpScaling.from_case(case)
+    op = {"divide": "/", "multiply": "×"}.get(s.factor_mode)
+    factors = "unfactored" if op is None else f"Δp {op} C_p, Q {op} C_q (C_p = {s.Cp:g}, C_q = {s.Cq:g})"
+    return f"per pump: {s.pairs} pairs in {s.arrangement}, {factors}"
+
+
+def _meta(title: str, drawn: dict) -> dict:
+    """PNG text chunks of a figure: its ``Title`` and what it drew (``ehdflow``: JSON, non-finite values null)."""
+    import json
+
+    def clean(v):
+        if isinstance(v, dict):
+            return {k: clean(x) for k, x in v.items()}
+        if isinstance(v, (list, tuple)):
+            return [clean(x) for x in v]
+        if isinstance(v, (float, np.floating)):
+            return float(v) if np.isfinite(v) else None
+        if isinstance(v, (np.integer,)):
+            return int(v)
+        if isinstance(v, np.bool_):
+            return bool(v)
+        return v
+
+    return {"Title": title, "Software": f"ehdflow {__version__}", "ehdflow": json.dumps(clean(drawn))}
+
+
+#: legend text of the fitted curve in pump_curve.png
+FIT_LABEL = "least-squares fit a V² + b V"
+
+
 def plot_curve(path, case, rows, title=None) -> None:
-    """P(V) and Q(V) of one curve: the grid band shaded (``dp0_grid_band_Pa``, ``Q0_grid_band_mL_min``, its source
-    in the legend), the statistical interval of time-averaged rows as error bars (``dp0_ci95_Pa``,
-    ``Q0_ci95_mL_min``), breakdown markers; the paper's eqs. 8-9 on the paper's pump only. One row (one operating
-    point) is a single marker with its band as a bar, and the legend says no curve was fitted."""
+    """P(V) and Q(V) of one curve: the computed rows as markers, the least-squares fit aV² + bV through them
+    (V in kV, as pump_curve.json's ``fits``), the grid band shaded (``dp0_grid_band_Pa``,
+    ``Q0_grid_band_mL_min``, its source in the legend), the statistical interval of time-averaged rows as
+    error bars (``dp0_ci95_Pa``, ``Q0_ci95_mL_min``), breakdown markers; the paper's eqs. 8-9 on the paper's
+    pump only. One row (one operating point) is a single marker with its band as a bar, and the legend says no
+    curve was fitted. The title states the scaling (``scaling_text``); the PNG's ``ehdflow`` text chunk says
+    what was drawn (the values, intervals, bands and fit)."""
+    from ehdflow.pump.fit import fit_quadratic
+
     def values(col):
         return np.array([np.nan if r.get(col) is None else float(r[col]) for r in rows])
 
@@ -157,11 +223,12 @@ def plot_curve(path, case, rows, title=None) -> None:
     paper_pump = is_paper_pump(case)
     name = f"ehdflow, gap {case.geometry.gap_mm:g} mm"
     band_label = grid_band_label(rows)
+    drawn = {"scaling": scaling_text(case), "voltage_kV": V.tolist(), "band_source": band_label}
     for ax, col, band, ci, paper, label in (
             (axes[0], "pressure_Pa", DP0_COLUMN, INTERVAL_COLUMNS[0], PAPER_EQ8, "pressure P [Pa]"),
             (axes[1], "flow_rate_mL_min", Q0_COLUMN, INTERVAL_COLUMNS[1], PAPER_EQ9, "flow rate Q [mL/min]")):
         y = values(col)
-        line, = ax.plot(V, y, "o-", label=name)
+        line, = ax.plot(V, y, "o", label=name)
         b = values(band)
         shown = np.isfinite(b)
         if shown.any() and V.size == 1:  # one operating point: its band as a bar (a fill needs two voltages)
@@ -177,6 +244,12 @@ def plot_curve(path, case, rows, title=None) -> None:
         if timed.any():
             ax.errorbar(V[timed], y[timed], yerr=e[timed], fmt="none", ecolor="k", elinewidth=1.2, capsize=4,
                         label=INTERVAL_LABEL)
+        fit = None
+        if V.size >= 2 and np.all(np.isfinite(y)):
+            fit = fit_quadratic(V, y)
+            vf = np.linspace(0.0, V.max(), 200)
+            ax.plot(vf, fit(vf), "-", color=line.get_color(), lw=1.2,
+                    label=f"{FIT_LABEL}: a = {fit.a:.4g}, b = {fit.b:.4g} (R² = {fit.r_squared:.4f})")
         if paper_pump:
             ax.plot(Vf, paper_pressure_Pa(Vf, *paper), "k--", label="paper eq. 8" if col == "pressure_Pa"
                     else "paper eq. 9")
@@ -190,61 +263,88 @@ def plot_curve(path, case, rows, title=None) -> None:
             ax.plot([], [], " ", label=NO_FIT_NOTE.format(n=1).replace(", and", ",\nand"))
         ax.set_ylabel(label)
         outside_legend(ax)
+        drawn[col] = {"values": y.tolist(), "interval_95": [x if np.isfinite(x) else None for x in e],
+                      "grid_band": [x if np.isfinite(x) else None for x in b],
+                      "fit": None if fit is None else {"a": fit.a, "b": fit.b, "r_squared": fit.r_squared,
+                                                       "form": "a*V^2 + b*V, V in kV"},
+                      "paper": bool(paper_pump)}
     axes[1].set_xlabel("voltage V [kV]")
-    s = PumpScaling.from_case(case)
     what = f"one operating point at {V[0]:g} kV" if V.size == 1 else "pump curve"
-    fig.suptitle(title or f"{what}: {s.pairs} pairs in {s.arrangement}, factors {s.factor_mode} "
-                 f"(C_p = {s.Cp:g}, C_q = {s.Cq:g})", fontsize=10)
-    save_figure(fig, path)
+    heading = title or f"{what}, {scaling_text(case)}"
+    fig.suptitle(heading, fontsize=10)
+    save_figure(fig, path, metadata=_meta(heading, drawn))
 
 
 def plot_characteristic(path, case, rows) -> None:
-    """Δp(Q) of the pump (ideal staging, unfactored), one line per voltage; the load and its operating points."""
+    """Δp(Q) of the pump in the scaling of pump_curve.png (ideal staging, the factors C_p, C_q applied as there;
+    the title says which: ``scaling_text``), one line per voltage: the computed states as markers joined by
+    straight segments (nothing was computed between them, and the operating point is found on the same
+    segments), time-averaged states as open squares with their 95 % interval as error bars (Δp, or Q for the
+    free state), the load and every operating point on it (the reported one a star, the others, where a
+    characteristic that is not monotone cuts the load more than once, open diamonds). The PNG's ``ehdflow``
+    text chunk says what was drawn."""
     import textwrap
-
-    from scipy.interpolate import PchipInterpolator
 
     from ehdflow.pump.operating import characteristic_rows, load_curve_mL_min
 
+    s = PumpScaling.from_case(case)
+    n_p, n_q = (s.pairs, 1) if s.arrangement == "series" else (1, s.pairs)
+    fp, fq = n_p * s.factor("pressure"), n_q * s.factor("flow")
     table = characteristic_rows(case, rows)
     fig, ax = new_figure(figsize=(7.5, 5))
     q_max = 0.0
+    drawn = {"scaling": scaling_text(case), "segments": "straight", "voltages": []}
+    multiple = False
     for r in rows:
         pts = sorted((t for t in table if t["voltage_kV"] == r["voltage_kV"]),
-                     key=lambda t: t["flow_rate_pump_mL_min"])
+                     key=lambda t: t["flow_rate_factored_mL_min"])
         if not pts:
             continue
-        q = [t["flow_rate_pump_mL_min"] for t in pts]
-        dp = [t["pressure_rise_pump_Pa"] for t in pts]
+        q = [t["flow_rate_factored_mL_min"] for t in pts]
+        dp = [t["pressure_rise_factored_Pa"] for t in pts]
         q_max = max(q_max, max(q))
-        line, = ax.plot(q, dp, "o", ms=4, label=f"{r['voltage_kV']:g} kV")
-        if len(set(q)) == len(q) and len(q) > 1:   # the monotone interpolant the operating point is found on
-            qs = np.linspace(min(q), max(q), 200)
-            ax.plot(qs, PchipInterpolator(q, dp)(qs), "-", color=line.get_color())
+        line, = ax.plot(q, dp, "o-", ms=4, lw=1.2, label=f"{r['voltage_kV']:g} kV")
         avg = [t for t in pts if t["flow_state"] == "time_averaged"]
-        if avg:
-            ax.plot([t["flow_rate_pump_mL_min"] for t in avg], [t["pressure_rise_pump_Pa"] for t in avg], "s",
-                    mfc="none", color=line.get_color())
-        if r.get("operating_flow_rate_unfactored_mL_min") is not None:
-            ax.plot(r["operating_flow_rate_unfactored_mL_min"], r["operating_pressure_unfactored_Pa"], "k*", ms=8)
+        for t in avg:
+            ci = t.get("average_ci95")
+            ci = float(ci) if isinstance(ci, (int, float)) else float("nan")
+            free = t["state"] == "free"
+            ax.errorbar(t["flow_rate_factored_mL_min"], t["pressure_rise_factored_Pa"],
+                        xerr=ci * fq if free and np.isfinite(ci) else None,
+                        yerr=ci * fp if not free and np.isfinite(ci) else None,
+                        fmt="s", mfc="none", color=line.get_color(), capsize=3)
+        crossings = r.get("operating_intersections") or []
+        multiple = multiple or len(crossings) > 1
+        for c in crossings:
+            if c.get("flow_rate_mL_min") is None:
+                continue
+            ax.plot(c["flow_rate_mL_min"], c["pressure_Pa"], "k*" if c.get("reported") else "kD",
+                    ms=8 if c.get("reported") else 6, mfc=None if c.get("reported") else "none")
+        drawn["voltages"].append({"voltage_kV": r["voltage_kV"], "flow_rate_mL_min": q, "pressure_rise_Pa": dp,
+                                  "flow_states": [t["flow_state"] for t in pts],
+                                  "operating_points": [{"flow_rate_mL_min": c.get("flow_rate_mL_min"),
+                                                        "pressure_Pa": c.get("pressure_Pa"),
+                                                        "stable": c.get("stable"), "reported": c.get("reported")}
+                                                       for c in crossings]})
     lc = load_curve_mL_min(case, q_max) if q_max > 0 else None
     if lc is not None:
         text = textwrap.fill(f"load: {case.load.description}", 40) if case.load.description else "load"
         ax.plot(lc[0], lc[1], "k--", label=text)
-        ax.plot([], [], "k*", label="operating point")
+        ax.plot([], [], "k*", label="operating point (largest flow)")
+        if multiple:
+            ax.plot([], [], "kD", mfc="none", label="another intersection with the load")
     if any(t["flow_state"] == "time_averaged" for t in table):
-        ax.plot([], [], "ks", mfc="none", label="time-averaged state")
-    top = max((t["pressure_rise_pump_Pa"] for t in table), default=1.0)
+        ax.plot([], [], "ks", mfc="none", label="time-averaged state (95 % interval)")
+    top = max((t["pressure_rise_factored_Pa"] for t in table), default=1.0)
     ax.set_ylim(0.0, 1.05 * top if top > 0 else 1.0)
     ax.set_xlim(0.0, 1.02 * q_max if q_max > 0 else 1.0)
     ax.set_xlabel("flow rate Q [mL/min]")
     ax.set_ylabel("pressure rise Δp [Pa]")
     ax.grid(alpha=0.3)
     outside_legend(ax)
-    s = PumpScaling.from_case(case)
-    ax.set_title(f"pump characteristic: {s.pairs} pairs in {s.arrangement} (ideal staging), no factors",
-                 fontsize=10)
-    save_figure(fig, path)
+    heading = f"pump characteristic, {scaling_text(case)}; ideal staging, computed states joined by straight lines"
+    ax.set_title(textwrap.fill(heading, 80), fontsize=10)
+    save_figure(fig, path, metadata=_meta(heading, drawn))
 
 
 def write_curve(out_dir, case, rows, wall_time, study=None) -> dict:
