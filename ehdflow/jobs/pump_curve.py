@@ -8,7 +8,6 @@ the status of each and, for more than one, the combined plot.
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 from ehdflow.io.atomic import write_json_atomic
@@ -32,20 +31,42 @@ def point_overrides(voltage_kV: float) -> list[str]:
     return [f"pump.voltage_min_kV={voltage_kV!r}", f"pump.voltage_max_kV={voltage_kV!r}"]
 
 
+def curve_monitor(case, label: str, stream=None):
+    """The progress of one curve on stderr (``ehdflow.io.progress.CurveMonitor``): plain lines (several workers
+    may print at once, and the sweep's own bar owns the terminal line), an ETA from the measured cost of a
+    state (the voltage's ``pump.characteristic_points`` states), a heartbeat while a voltage runs, and the
+    time averages' lines per pair in Pa or mL/min (the files' units) with an estimate to the stated
+    ``pump.average_rel_interval``."""
+    import inspect
+
+    from ehdflow.config.units import KV, ML_PER_MIN, MM
+    from ehdflow.io.progress import AverageTracker, CurveMonitor
+    from ehdflow.numerics.solvers.bdf import time_average
+
+    burn = int(inspect.signature(time_average).parameters["burn_in"].default)
+    levels = 3 if case.pump.grid_study else 1
+    items = [f"{V / KV:g} kV" + (f" (grid +{lv})" if levels > 1 else "") for lv in range(levels)
+             for V in case.pump.voltages()]
+    average = AverageTracker(case.geometry.depth_mm * MM / ML_PER_MIN, case.pump.average_rel_interval,
+                             burn_in=burn, limit=burn + 40)   # the time average's t_max: burn_in + 40 windows
+    return CurveMonitor(label, items, average, states_per_item=case.pump.characteristic_points, stream=stream)
+
+
 def curve_worker(payload: dict, cache_dir: str) -> dict:
     """Sweep worker: compute and write the pump curve of one case (top level: picklable)."""
+    import contextlib
+
     from ehdflow.breakdown import check_breakdown
     from ehdflow.config.case import load_case
-    from ehdflow.io.progress import StepProgress
     from ehdflow.pump.curve import pump_curve
 
     case = load_case(payload["case"], payload["overrides"])
-    # plain lines: several workers may print at once, and the sweep's own bar owns the terminal line
     label = payload.get("label", case.case.name)
-    progress = StepProgress(label, tty=False) if payload.get("progress") else None
     # inside a voltage (minutes on the shipped grid): each state's leading eigenvalues and time-average windows
-    detail = (lambda m: print(f"{label}: {m.strip()}", file=sys.stderr, flush=True)) if progress else None
-    run = pump_curve(case, payload["out"], cache_dir, check_breakdown, progress=progress, detail=detail)
+    monitor = curve_monitor(case, label) if payload.get("progress") else None
+    with monitor if monitor else contextlib.nullcontext():
+        run = pump_curve(case, payload["out"], cache_dir, check_breakdown, progress=monitor,
+                         detail=monitor.detail if monitor else None)
     summary = run.summary
     return {"out": payload["out"], "fits": summary["fits"], "breakdown_marked": summary["breakdown_marked"],
             "points": len(run.rows), "validity_warnings": summary.get("validity_warnings", []),

@@ -26,6 +26,7 @@ from ehdflow.config.units import KV, ML_PER_MIN, MM, UA
 from ehdflow.domain.problem import build_problem
 from ehdflow.electric.registry import get_model
 from ehdflow.errors import ConvergenceError
+from ehdflow.io.progress import report_item
 from ehdflow.numerics.gci import grid_convergence
 from ehdflow.pump.grid_band import grid_band_columns, stored_grid_study
 from ehdflow.pump.operating import operating_columns
@@ -109,8 +110,9 @@ def compute_levels(case, levels, cache_dir=None, log=None, progress=None, detail
     """Per-voltage records for each grid level (refine_extra values): {level: [record, ...]}.
 
     ``progress(done, total, text)`` (see ``ehdflow.io.progress``) is called after every voltage of
-    every level, cached or computed; ``detail(text)``, if given, receives the solver's lines within a
-    voltage (the coupled solve's eigenvalues and time-average windows).
+    every level, cached or computed (a ``StepProgress`` learns which, so its ETA counts the computed ones);
+    ``detail(text)``, if given, receives the solver's lines within a voltage (the coupled solve's eigenvalues
+    and time-average windows).
     """
     cache = PointCache(cache_dir) if cache_dir else None
     voltages = case.pump.voltages()
@@ -124,6 +126,7 @@ def compute_levels(case, levels, cache_dir=None, log=None, progress=None, detail
         for V in voltages:
             key = task_key(base, "pump-point", int(level), float(V))
             rec = cache.get(key) if cache else None
+            computed = rec is None
             if rec is not None:  # resume from the stored state, so the next voltage starts as it would have
                 found, saved = cache.get_state(key, float(V))
                 if found:
@@ -132,7 +135,7 @@ def compute_levels(case, levels, cache_dir=None, log=None, progress=None, detail
                     except ValueError:
                         found = False
                 if not found:  # no state stored (or not this point's): recompute, so the chain of starting
-                    rec = None  # states stays the same
+                    rec, computed = None, True  # states stays the same
             if rec is None:
                 t0 = time.perf_counter()
                 try:
@@ -151,8 +154,8 @@ def compute_levels(case, levels, cache_dir=None, log=None, progress=None, detail
                         f"{time.perf_counter() - t0:.1f} s")
             rows.append(rec)
             done += 1
-            if progress:
-                progress(done, total, f"voltages, {V / KV:g} kV" + (f" (grid +{level})" if len(levels) > 1 else ""))
+            report_item(progress, done, total, f"voltages, {V / KV:g} kV" + (f" (grid +{level})" if len(levels) > 1
+                                                                           else ""), measured=computed)
         out[level] = rows
     return out
 

@@ -1,9 +1,10 @@
 """A dependency-free one-line progress bar: done/total, running, failed, cached, elapsed, ETA.
 
 On a TTY the line is redrawn in place with a carriage return (at most every
-0.2 s); otherwise (CI logs, files) a plain line is printed every
-``plain_interval`` seconds and once at the end. The ETA is the median task
-wall time × remaining tasks / workers.
+0.2 s); otherwise (CI logs, files) a plain line is printed at most every
+``plain_interval`` seconds (a minute: ``ehdflow.io.progress.PLAIN_INTERVAL_S``)
+and once at the end. The ETA is the median task wall time × remaining tasks /
+workers, ``ETA unknown`` before any task finished.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ import statistics
 import sys
 import time
 
+from ehdflow.io.progress import PLAIN_INTERVAL_S, eta_text
 from ehdflow.io.progress import clock as _clock
 
 
@@ -20,7 +22,7 @@ class Progress:
     """Progress of a sweep of ``total`` tasks, ``cached`` of them loaded from the cache."""
 
     def __init__(self, total: int, cached: int = 0, workers: int = 1, stream=None, enabled: bool = True,
-                 plain_interval: float = 5.0, width: int = 24):
+                 plain_interval: float = PLAIN_INTERVAL_S, width: int = 24):
         self.total, self.cached, self.workers = total, cached, max(1, int(workers))
         self.stream = sys.stderr if stream is None else stream
         self.enabled = enabled
@@ -59,7 +61,7 @@ class Progress:
         bar = "#" * filled + "." * (self.width - filled)
         elapsed = time.monotonic() - self.t0
         return (f"[{bar}] {self.done}/{self.total} done, {self.running} running, {self.failed} failed, "
-                f"{self.cached} cached | {_clock(elapsed)} elapsed, ETA {_clock(self.eta())}")
+                f"{self.cached} cached | {_clock(elapsed)} elapsed, {eta_text(self.eta())}")
 
     def update(self, running: int | None = None, force: bool = False) -> None:
         """Redraw (TTY, throttled) or print a plain line (every ``plain_interval`` s)."""
