@@ -71,7 +71,9 @@ def test_linear_pump_on_a_resistance_matches_the_closed_form():
 
 
 def test_curved_pump_on_a_quadratic_load():
-    """Samples of Δp = Δp₀(1 − (Q/Q₀)²) on a load R Q + k Q²: the PCHIP root lies within its interpolation error."""
+    """Samples of Δp = Δp₀(1 − (Q/Q₀)²) on a load R Q + k Q²: the root on the straight segments lies within their
+    interpolation error (the chord of 1 − Q² between 0.5 and 0.625 lies 3e-3 below it at the root, which moves Q by
+    3e-3 / 2.9: 1.8e-3 relative)."""
     q0, dp0, R = 1.0, 1.0, 0.5
     q = np.linspace(0.0, q0, 9)
     ch = Characteristic.from_samples(q, dp0 * (1 - q ** 2), np.ones(9))
