@@ -221,6 +221,9 @@ def test_the_curve_monitor_rewrites_the_solver_lines_and_feeds_the_heartbeat():
     assert "ETA 02:31" in lines(out)[-1]                     # 151 s a voltage, one left
     clock.advance(60.0)
     assert mon.heartbeat.tick() == "pc: still running 2 kV | 01:00 in it, 03:31 elapsed"
+    mon(2, 2, "voltages, 2 kV")
+    clock.advance(600.0)
+    assert mon.heartbeat.tick() is None                      # the curve is done: no heartbeat while it writes
     got = lines(out)
     assert got[1] == "pc: blocked 1 kV: leading eigenvalues [1+2j] 1/s"
     assert got[2].startswith("pc: blocked 3 kV time average: Δp per pair 43.8 ± n/a (95 %, too_short; 3 windows")

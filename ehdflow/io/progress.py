@@ -308,8 +308,8 @@ class CurveMonitor:
         self._running(0)
 
     def _running(self, done: int) -> None:
-        if done < len(self.items):
-            self.heartbeat.running(self.items[done])
+        # after the last item (the files are written) nothing is "still running"
+        self.heartbeat.running(self.items[done] if done < len(self.items) else "")
 
     def __call__(self, done: int, total: int, text: str = "", measured: bool = True) -> None:
         self.step(done, total, text, measured=measured)

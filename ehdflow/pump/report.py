@@ -336,8 +336,8 @@ def plot_characteristic(path, case, rows) -> None:
     if any(t["flow_state"] == "time_averaged" for t in table):
         ax.plot([], [], "ks", mfc="none", label="time-averaged state (95 % interval)")
     top = max((t["pressure_rise_factored_Pa"] for t in table), default=1.0)
-    ax.set_ylim(0.0, 1.05 * top if top > 0 else 1.0)
-    ax.set_xlim(0.0, 1.02 * q_max if q_max > 0 else 1.0)
+    ax.set_ylim(-0.02 * top if top > 0 else 0.0, 1.05 * top if top > 0 else 1.0)   # the blocked and free
+    ax.set_xlim(-0.02 * q_max if q_max > 0 else 0.0, 1.02 * q_max if q_max > 0 else 1.0)  # markers whole
     ax.set_xlabel("flow rate Q [mL/min]")
     ax.set_ylabel("pressure rise Δp [Pa]")
     ax.grid(alpha=0.3)
