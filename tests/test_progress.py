@@ -278,3 +278,12 @@ def test_the_real_time_average_lines_are_read_and_counted():
     assert all(out) and len(out) == windows - 2
     assert f"{windows} windows done, {avg.windows} averaged" in out[-1]
     assert "converged" in out[-1] and out[-1].endswith("reached (confirmed at the next window)")
+
+
+def test_a_curve_opens_with_an_unknown_eta_and_its_states():
+    clock, out = FakeClock(), io.StringIO()
+    mon = CurveMonitor("pc", ["1 kV", "2 kV", "3 kV"], None, states_per_item=5, stream=out, clock=clock,
+                       heartbeat_s=3600.0)
+    with mon:
+        clock.advance(1.0)
+    assert lines(out) == ["pc: 0/3 voltages (5 states each) | 00:00 elapsed, ETA unknown"]

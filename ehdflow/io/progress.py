@@ -325,7 +325,17 @@ class CurveMonitor:
         _write(self.stream, line + "\n")
         self.heartbeat.printed(line)
 
+    def start_line(self) -> str:
+        """The line that opens a curve: ``label: 0/N voltages (S states each) | 00:00 elapsed, ETA unknown``."""
+        states = f" ({self.step.states_per_item} states each)" if self.step.states_per_item > 1 else ""
+        text = self.step.line(0, len(self.items), f"voltages{states}") if self.items else ""
+        if text:
+            _write(self.stream, text + "\n")
+            self.heartbeat.printed(text)
+        return text
+
     def __enter__(self):
+        self.start_line()
         self.heartbeat.start()
         return self
 
