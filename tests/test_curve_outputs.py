@@ -224,3 +224,12 @@ def test_multiple_operating_points_reach_the_csv_the_json_the_warnings_and_the_p
     plotted = next(v for v in drawn["voltages"] if v["voltage_kV"] == HUMP_KV)["operating_points"]
     assert [p["flow_rate_mL_min"] for p in plotted] == pytest.approx([10 / 11, 1.25, 7 / 3])
     assert "per pump: 10 pairs in series, unfactored" in read_png_text(out / "pump_curve.png")["Title"]
+
+
+def test_a_point_warning_holding_a_semicolon_is_one_warning():
+    """The pump point's own messages are kept whole (``validity_warning_list``): "…; set flow.inertia = true" is
+    one warning, not a second one reading "set flow.inertia = true at 1, 2 kV"."""
+    msg = "Stokes flow beyond its range: Re = 117 >= 1; set flow.inertia = true"
+    rows = [{"voltage_kV": v, "validity_warnings": msg, "validity_warning_list": [msg]} for v in (1.0, 2.0)]
+    kinds = [w["message"] for w in report.validity_warnings(rows)]
+    assert kinds == [f"{msg} at 1, 2 kV"]

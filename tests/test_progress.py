@@ -54,7 +54,7 @@ def test_the_eta_is_the_median_cost_of_a_state_times_the_states_left():
     assert p.eta(4, 6) == pytest.approx(40.0 * 10)
     last = lines(out)[-1]
     assert last.startswith("curve: 4/6 voltages, 4 kV | 10:00 elapsed, ETA 06:40")
-    assert "median 00:40 a state, 15 measured" in last
+    assert "median 40 s a state, 15 measured" in last
     clock.advance(50)
     p(5, 6, "voltages, 5 kV")                                # 10 s a state: the median of 20 states stays 30-40
     assert p.eta(5, 6) == pytest.approx(5 * 30.0)

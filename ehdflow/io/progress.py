@@ -53,6 +53,15 @@ def clock(seconds: float | None) -> str:
     return f"{h}:{m:02d}:{s:02d}" if h else f"{m:02d}:{s:02d}"
 
 
+def duration(seconds: float) -> str:
+    """A measured duration: ``0.42 s``, ``12 s`` below a minute, else ``clock``'s ``mm:ss``."""
+    if not math.isfinite(seconds):
+        return "--:--"
+    if seconds < 10:
+        return f"{seconds:.2g} s"
+    return f"{seconds:.0f} s" if seconds < 60 else clock(seconds)
+
+
 def eta_text(seconds: float | None) -> str:
     """``ETA mm:ss``, or ``ETA unknown`` when nothing was measured yet (never a made-up number)."""
     return "ETA unknown" if seconds is None or not math.isfinite(seconds) else f"ETA {clock(seconds)}"
@@ -103,7 +112,8 @@ class StepProgress:
         eta = eta_text(self.eta(done, total))
         if self.state_seconds and done < total:
             per = "a state" if self.states_per_item > 1 else "an item"
-            eta += f" (median {clock(statistics.median(self.state_seconds))} {per}, {len(self.state_seconds)} measured)"
+            median = duration(statistics.median(self.state_seconds))
+            eta += f" (median {median} {per}, {len(self.state_seconds)} measured)"
         return f"{self.label}: {done}/{total}{item} | {clock(elapsed)} elapsed, {eta}"
 
     def __call__(self, done: int, total: int, text: str = "", measured: bool = True) -> None:

@@ -79,6 +79,8 @@ def point_record(case, problem, pt, voltage) -> dict:
         "two_way_change_dp0": s.get("two_way_change_dp0"),
         "two_way_change_Q0": s.get("two_way_change_Q0"),
         "validity_warnings": "; ".join(s.get("validity_warnings", [])),
+        # the same messages one by one (pump_curve.json; a message may itself hold "; ")
+        "validity_warning_list": list(s.get("validity_warnings", [])),
         "characteristic": [{"branch": c["branch"], "flow_state": c["flow_state"],
                             "flow_rate_per_pair_m2_s": c["flow_rate_m2_s"],
                             "flow_rate_per_pair_mL_min": c["flow_rate_m2_s"] * depth / ML_PER_MIN,

@@ -64,9 +64,9 @@ def validity_warnings(rows) -> list[dict]:
                     "voltages_kV": [r.get("voltage_kV") for r in bad],
                     "message": f"efficiency at the operating point on the load above 1{at(bad)}: outside the "
                                "model's validity; set flow.coupling = 'two_way'"})
-    own = {}  # the pump point's own warnings (a "; "-joined text per row), grouped by message
+    own = {}  # the pump point's own warnings (a list per row; a record without it: the "; "-joined text), by message
     for r in rows:
-        text = r.get("validity_warnings")
+        text = r.get("validity_warning_list") or r.get("validity_warnings")
         for msg in (text.split("; ") if isinstance(text, str) else text or []):
             if msg and "one-way" not in msg:  # one-way coupling is reported above, once
                 own.setdefault(msg, []).append(r)

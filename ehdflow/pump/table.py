@@ -45,11 +45,13 @@ INTERVAL_COLUMNS = ("dp0_ci95_Pa", "Q0_ci95_mL_min")
 #: the grid band of every row (``ehdflow.pump.grid_band``): half-widths of ``pressure_Pa`` and
 #: ``flow_rate_mL_min`` and where they came from
 GRID_BAND_COLUMNS = ("dp0_grid_band_Pa", "Q0_grid_band_mL_min", "grid_band_source")
-#: the columns ehdflow's pump_curve.csv puts first (each band beside the statistical interval)
+#: the columns ehdflow's pump_curve.csv puts first (each band beside the statistical interval, then the status
+#: of each interval, the flow state of each state and whether the solved coupling holds)
 FIRST_COLUMNS = ["voltage_kV", "pressure_Pa", "flow_rate_mL_min", "current_uA", "pressure_per_pair_Pa",
                  "flow_rate_per_pair_mL_min", "current_per_pair_uA", "breakdown_margin", "breakdown_verdict",
                  "gap_mm", INTERVAL_COLUMNS[0], GRID_BAND_COLUMNS[0], INTERVAL_COLUMNS[1], GRID_BAND_COLUMNS[1],
-                 GRID_BAND_COLUMNS[2]]
+                 GRID_BAND_COLUMNS[2], "dp0_average_status", "Q0_average_status", "flow_state", "flow_states",
+                 "coupling_adequate"]
 _GAP_IN_NAME = re.compile(r"gap[_-]?(\d+(?:\.\d+)?)")
 
 
