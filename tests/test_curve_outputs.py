@@ -233,3 +233,16 @@ def test_a_point_warning_holding_a_semicolon_is_one_warning():
     rows = [{"voltage_kV": v, "validity_warnings": msg, "validity_warning_list": [msg]} for v in (1.0, 2.0)]
     kinds = [w["message"] for w in report.validity_warnings(rows)]
     assert kinds == [f"{msg} at 1, 2 kV"]
+
+
+def test_the_combined_figure_states_its_one_scaling_or_that_they_differ(tmp_path):
+    case = load_case(write_case(tmp_path / "c"))
+    other = load_case(write_case(tmp_path / "d", "[pump]", "factor_mode = 'none'"))
+    for name, c in (("a", case), ("b", case), ("u", other)):
+        report.write_curve(tmp_path / name, c, pump_rows(c, {0: [record(1.0), record(2.0)]}), 1.0)
+    report.plot_combined(tmp_path, [("a", {"out": str(tmp_path / "a")}), ("b", {"out": str(tmp_path / "b")})])
+    title = read_png_text(tmp_path / "pump_curves_combined.png")["Title"]
+    assert title == "pump curves, per pump: 10 pairs in series, Δp / C_p, Q / C_q (C_p = 15, C_q = 11)"
+    report.plot_combined(tmp_path, [("a", {"out": str(tmp_path / "a")}), ("u", {"out": str(tmp_path / "u")})])
+    title = read_png_text(tmp_path / "pump_curves_combined.png")["Title"]
+    assert title.startswith("pump curves of different scalings (") and "unfactored" in title

@@ -171,10 +171,11 @@ def grid_band_label(rows) -> str:
     return "grid band (stored grid study" + ("; end value held beyond its range)" if held else ")")
 
 
-def scaling_text(case) -> str:
+def scaling_text(case=None, scaling=None) -> str:
     """The one scaling of pump_curve.png and pump_characteristic.png, as their titles state it: ``per pump: N
-    pairs in series, Δp / C_p, Q / C_q (C_p = …, C_q = …)`` or ``…, unfactored``."""
-    s = PumpScaling.from_case(case)
+    pairs in series, Δp / C_p, Q / C_q (C_p = …, C_q = …)`` or ``…, unfactored`` (of ``case``, or of a
+    ``PumpScaling``)."""
+    s = PumpScaling.from_case(case) if scaling is None else scaling
     op = {"divide": "/", "multiply": "×"}.get(s.factor_mode)
     factors = "unfactored" if op is None else f"Δp {op} C_p, Q {op} C_q (C_p = {s.Cp:g}, C_q = {s.Cq:g})"
     return f"per pump: {s.pairs} pairs in {s.arrangement}, {factors}"
@@ -375,8 +376,15 @@ def plot_combined(out: Path, results: list[tuple[str, dict]]) -> None:
     fig, axes = new_figure(2, 1, figsize=(7.5, 6), sharex=True)
     Vf = np.linspace(0, 11, 100)
     paper = False
+    scalings = []
     for label, res in results:
         data = json.loads((Path(res["out"]) / "pump_curve.json").read_text())
+        sc = data.get("scaling") or {}
+        try:
+            scalings.append(scaling_text(scaling=PumpScaling(sc["pairs"], sc["arrangement"], sc["Cp"], sc["Cq"],
+                                                             sc["factor_mode"])))
+        except (KeyError, TypeError):
+            scalings.append("scaling not recorded")
         V = [p["voltage_kV"] for p in data["points"]]
         gap = data["config"]["geometry"]["gap_mm"]
         paper = paper or bool(data.get("paper_pump"))
@@ -392,4 +400,9 @@ def plot_combined(out: Path, results: list[tuple[str, dict]]) -> None:
     axes[1].set_xlabel("voltage V [kV]")
     for ax in axes:
         outside_legend(ax)
-    save_figure(fig, out / "pump_curves_combined.png")
+    # one scaling per figure, stated in its title: curves of different scalings are not drawn as comparable
+    heading = ("pump curves, " + scalings[0]) if len(set(scalings)) == 1 else \
+        "pump curves of different scalings (" + "; ".join(sorted(set(scalings))) + ")"
+    fig.suptitle(heading, fontsize=10)
+    save_figure(fig, out / "pump_curves_combined.png",
+                metadata=_meta(heading, {"curves": [label for label, _ in results], "scalings": scalings}))
