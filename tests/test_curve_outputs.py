@@ -246,3 +246,18 @@ def test_the_combined_figure_states_its_one_scaling_or_that_they_differ(tmp_path
     report.plot_combined(tmp_path, [("a", {"out": str(tmp_path / "a")}), ("u", {"out": str(tmp_path / "u")})])
     title = read_png_text(tmp_path / "pump_curves_combined.png")["Title"]
     assert title.startswith("pump curves of different scalings (") and "unfactored" in title
+
+
+def test_one_operating_point_is_printed_with_how_sure_it_is():
+    from ehdflow.jobs.pump_curve import point_text
+
+    timed = {"voltage_kV": 2.0, "pressure_Pa": 20.0, "flow_rate_mL_min": 0.5, "dp0_ci95_Pa": 0.2,
+             "Q0_ci95_mL_min": None, "dp0_grid_band_Pa": 7.8, "Q0_grid_band_mL_min": 0.12,
+             "dp0_average_status": "converged", "Q0_average_status": STEADY_STATUS}
+    assert point_text(timed) == ("one operating point at 2 kV: P = 20 Pa (± 0.2 Pa statistical, 95 %; grid band "
+                                 "± 7.8 Pa), Q = 0.5 mL/min (statistical interval not estimated (steady state); "
+                                 "grid band ± 0.12 mL/min)")
+    short = {**timed, "dp0_ci95_Pa": None, "dp0_average_status": "too_short"}
+    assert "P = 20 Pa (statistical interval too_short; grid band ± 7.8 Pa)" in point_text(short)
+    bare = {"voltage_kV": 1.0, "pressure_Pa": 5.0, "flow_rate_mL_min": 0.25}
+    assert point_text(bare).count("not estimated") == 4

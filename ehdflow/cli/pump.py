@@ -62,10 +62,9 @@ def _cmd_pump_curve(args) -> int:
             out(f"{t.label}: P = {poly_text(fp['a'], fp['b'])} [Pa], Q = {poly_text(fq['a'], fq['b'])} "
                 f"[mL/min] (V in kV) -> {r['out']}")
         else:  # one voltage: one operating point, no curve
-            p = (r.get("rows") or [{}])[0]
-            point = (f"one operating point at {p['voltage_kV']:g} kV: P = {p['pressure_Pa']:.4g} Pa, "
-                     f"Q = {p['flow_rate_mL_min']:.4g} mL/min" if p.get("voltage_kV") is not None
-                     else "one operating point")
+            from ehdflow.jobs.pump_curve import point_text
+
+            point = point_text((r.get("rows") or [{}])[0])
             out(f"{t.label}: {point} ({fp['note']}) -> {r['out']}")
         if r["breakdown_marked"]:
             print(f"WARNING: {t.label}: beyond the breakdown margin at {values_text(r['breakdown_marked'], 'kV')} "

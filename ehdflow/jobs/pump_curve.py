@@ -16,7 +16,29 @@ from ehdflow.sweep import Task, distinct_stems, failure_text, run_sweep, task_ke
 from ehdflow.sweep.cache import copy_outputs
 
 #: the columns of a one-voltage curve (one operating point) the worker returns, for the command line to print
-POINT_COLUMNS = ("voltage_kV", "pressure_Pa", "flow_rate_mL_min", "current_uA", "efficiency")
+POINT_COLUMNS = ("voltage_kV", "pressure_Pa", "flow_rate_mL_min", "current_uA", "efficiency", "dp0_ci95_Pa",
+                 "Q0_ci95_mL_min", "dp0_grid_band_Pa", "Q0_grid_band_mL_min", "grid_band_source", "flow_states",
+                 "dp0_average_status", "Q0_average_status")
+
+
+def point_text(row: dict) -> str:
+    """One operating point as the command line prints it, with how sure each value is: ``one operating point at
+    2 kV: P = 12.3 Pa (± 0.2 Pa statistical, 95 %; grid band ± 4.8 Pa), Q = …``; a steady value's interval and a
+    missing band say ``not estimated`` (a value without an interval: its status, e.g. ``not estimated (steady
+    state)`` or ``too_short``)."""
+    def sure(ci, band, unit):
+        status = row.get(ci.split("_")[0] + "_average_status") or "not estimated"
+        stat = f"± {row[ci]:.2g} {unit} statistical, 95 %" if isinstance(row.get(ci), (int, float)) else \
+            f"statistical interval {status}"
+        grid = f"grid band ± {row[band]:.2g} {unit}" if isinstance(row.get(band), (int, float)) else \
+            "grid band not estimated"
+        return f"{stat}; {grid}"
+
+    if row.get("voltage_kV") is None:
+        return "one operating point"
+    return (f"one operating point at {row['voltage_kV']:g} kV: P = {row['pressure_Pa']:.4g} Pa "
+            f"({sure('dp0_ci95_Pa', 'dp0_grid_band_Pa', 'Pa')}), Q = {row['flow_rate_mL_min']:.4g} mL/min "
+            f"({sure('Q0_ci95_mL_min', 'Q0_grid_band_mL_min', 'mL/min')})")
 
 
 def point_overrides(voltage_kV: float) -> list[str]:
