@@ -26,6 +26,7 @@ from ehdflow.config.units import KV, ML_PER_MIN, MM, UA
 from ehdflow.domain.problem import build_problem
 from ehdflow.electric.registry import get_model
 from ehdflow.errors import ConvergenceError
+from ehdflow.io.progress import report_item
 from ehdflow.numerics.gci import grid_convergence
 from ehdflow.pump.grid_band import grid_band_columns, stored_grid_study
 from ehdflow.pump.operating import operating_columns
@@ -74,9 +75,12 @@ def point_record(case, problem, pt, voltage) -> dict:
         "wall_time_s": pt.wall_time,
         "coupling": s["coupling"],
         "one_way_adequate": s["one_way_adequate"],
+        "coupling_adequate": s.get("coupling_adequate"),
         "two_way_change_dp0": s.get("two_way_change_dp0"),
         "two_way_change_Q0": s.get("two_way_change_Q0"),
         "validity_warnings": "; ".join(s.get("validity_warnings", [])),
+        # the same messages one by one (pump_curve.json; a message may itself hold "; ")
+        "validity_warning_list": list(s.get("validity_warnings", [])),
         "characteristic": [{"branch": c["branch"], "flow_state": c["flow_state"],
                             "flow_rate_per_pair_m2_s": c["flow_rate_m2_s"],
                             "flow_rate_per_pair_mL_min": c["flow_rate_m2_s"] * depth / ML_PER_MIN,
@@ -108,8 +112,9 @@ def compute_levels(case, levels, cache_dir=None, log=None, progress=None, detail
     """Per-voltage records for each grid level (refine_extra values): {level: [record, ...]}.
 
     ``progress(done, total, text)`` (see ``ehdflow.io.progress``) is called after every voltage of
-    every level, cached or computed; ``detail(text)``, if given, receives the solver's lines within a
-    voltage (the coupled solve's eigenvalues and time-average windows).
+    every level, cached or computed (a ``StepProgress`` learns which, so its ETA counts the computed ones);
+    ``detail(text)``, if given, receives the solver's lines within a voltage (the coupled solve's eigenvalues
+    and time-average windows).
     """
     cache = PointCache(cache_dir) if cache_dir else None
     voltages = case.pump.voltages()
@@ -123,6 +128,7 @@ def compute_levels(case, levels, cache_dir=None, log=None, progress=None, detail
         for V in voltages:
             key = task_key(base, "pump-point", int(level), float(V))
             rec = cache.get(key) if cache else None
+            computed = rec is None
             if rec is not None:  # resume from the stored state, so the next voltage starts as it would have
                 found, saved = cache.get_state(key, float(V))
                 if found:
@@ -131,7 +137,7 @@ def compute_levels(case, levels, cache_dir=None, log=None, progress=None, detail
                     except ValueError:
                         found = False
                 if not found:  # no state stored (or not this point's): recompute, so the chain of starting
-                    rec = None  # states stays the same
+                    rec, computed = None, True  # states stays the same
             if rec is None:
                 t0 = time.perf_counter()
                 try:
@@ -150,8 +156,8 @@ def compute_levels(case, levels, cache_dir=None, log=None, progress=None, detail
                         f"{time.perf_counter() - t0:.1f} s")
             rows.append(rec)
             done += 1
-            if progress:
-                progress(done, total, f"voltages, {V / KV:g} kV" + (f" (grid +{level})" if len(levels) > 1 else ""))
+            report_item(progress, done, total, f"voltages, {V / KV:g} kV" + (f" (grid +{level})" if len(levels) > 1
+                                                                           else ""), measured=computed)
         out[level] = rows
     return out
 
@@ -190,6 +196,8 @@ def pump_rows(case, per_level, breakdown=None, study=None) -> list[dict]:
                 row[f"{name}_richardson_{'Pa' if name == 'pressure' else 'mL_min'}"] = g.extrapolated * factor
                 row[f"{name}_observed_order"] = g.order
         row.update(interval_columns(rec, row))
+        row.update(state_columns(rec))
+        row.update(coupling_columns(rec))
         row.update(grid_band_columns(row, study, grid))
         row.update(operating_columns(case, rec))
         if breakdown is not None:
@@ -234,12 +242,17 @@ def pump_curve(case, out=None, cache_dir=None, breakdown=None, progress=None, de
     return CurveRun(rows, per_level, summary)
 
 
+#: the ``*_average_status`` of a state that is steady: it has no statistical interval (its cells are empty)
+STEADY_STATUS = "not estimated (steady state)"
+
+
 def interval_columns(rec, row) -> dict:
     """The 95 % half-width of the mean of a time-averaged Δp₀ (the blocked state) and Q₀ (the free state), in
     the units and scaling of the row's ``pressure_Pa`` and ``flow_rate_mL_min``: ``dp0_ci95_Pa``,
     ``Q0_ci95_mL_min``; the half-widths at the stated confidence ``dp0_ci_Pa``, ``Q0_ci_mL_min`` with
-    ``average_confidence``; the statuses ``dp0_average_status``, ``Q0_average_status`` (None, an empty cell,
-    for a steady state, and for the half-widths of a ``too_short`` run, which has none)."""
+    ``average_confidence``; the statuses ``dp0_average_status``, ``Q0_average_status``: a time average's
+    (converged, imprecise, drifting, too_short), or ``STEADY_STATUS`` for a steady state, whose half-width
+    cells are empty (so are a ``too_short`` run's, which has none)."""
     samples = {c.get("branch"): c for c in rec.get("characteristic") or []}
     blocked, free = samples.get("blocked", {}), samples.get("free", {})
     per_p, per_q = rec["pressure_per_pair_Pa"], rec["flow_rate_per_pair_mL_min"]
@@ -249,6 +262,12 @@ def interval_columns(rec, row) -> dict:
     def scaled(c, key, s):       # no interval (a too_short run's is infinite): an empty cell
         return None if c.get(key) is None or s is None or not math.isfinite(c[key]) else c[key] * s
 
+    def status(c):
+        if c.get("average_status"):
+            return c["average_status"]
+        state = c.get("flow_state") or rec.get("flow_state")
+        return None if state == "time_averaged" else STEADY_STATUS
+
     dp0, q0 = INTERVAL_COLUMNS
     conf = blocked.get("average_confidence", free.get("average_confidence"))
     return {dp0: scaled(blocked, "pressure_rise_per_pair_Pa_ci95", sp),
@@ -256,7 +275,35 @@ def interval_columns(rec, row) -> dict:
             "dp0_ci_Pa": scaled(blocked, "pressure_rise_per_pair_Pa_ci", sp),
             "Q0_ci_mL_min": scaled(free, "flow_rate_per_pair_mL_min_ci", sq),
             "average_confidence": conf,
-            "dp0_average_status": blocked.get("average_status"), "Q0_average_status": free.get("average_status")}
+            "dp0_average_status": status(blocked), "Q0_average_status": status(free)}
+
+
+#: the states whose flow state has a column of its own: those Q₀, the efficiency (Q₀/2) and Δp₀ come from
+NAMED_STATES = ("free", "loaded", "blocked")
+
+
+def state_columns(rec) -> dict:
+    """The flow state of every state of a row (``flow_state`` is the least steady of them): ``flow_states``
+    (``branch: state`` of each, free to blocked, ``; ``-separated) and ``free_flow_state``,
+    ``loaded_flow_state``, ``blocked_flow_state`` (an empty cell where the row has no such state)."""
+    samples = rec.get("characteristic") or []
+    states = {c.get("branch"): c.get("flow_state") for c in samples}
+    out = {"flow_states": "; ".join(f"{c.get('branch')}: {c.get('flow_state')}" for c in samples) or None}
+    out.update({f"{b}_flow_state": states.get(b) for b in NAMED_STATES})
+    return out
+
+
+def coupling_columns(rec) -> dict:
+    """What the row's coupling is worth (``ehdflow.pump.pair.coupling_adequacy``): ``one_way_adequate`` (would
+    the one-way approximation hold here, Re_E = ``electric_reynolds`` < 0.05, whatever coupling was solved)
+    and ``coupling_adequate`` (does the coupling that was solved hold). From the record's Re_E and coupling,
+    so a record cached before the second column existed gets both."""
+    from ehdflow.pump.pair import coupling_adequacy
+
+    re_e = rec.get("electric_reynolds")
+    if not isinstance(re_e, (int, float)) or math.isnan(re_e):
+        return {k: rec.get(k) for k in ("one_way_adequate", "coupling_adequate")}
+    return coupling_adequacy(str(rec.get("coupling", "")), float(re_e))
 
 
 def _average_columns(sample, depth) -> dict:
