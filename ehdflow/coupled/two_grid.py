@@ -116,10 +116,11 @@ class _Flows:
 
 
 def two_grid_coupling(problems: TwoGridProblems, case, voltage: float, model, state=None,
-                      log=None) -> CouplingSolve:
+                      log=None, branches=("free", "blocked")) -> CouplingSolve:
     """Δp₀ and Q₀ of the two-way steady states with the charge on ``problems.charge`` and the flow on
     ``problems.flow`` (module docstring). ``state``: a charge-grid electric state to start from; ``log``:
-    called with a line per iteration.
+    called with a line per iteration; ``branches``: the states iterated (one alone for a study; the other
+    keeps its one-way value).
 
     The characteristic has the free and the blocked state only (linear between: they come from two charge
     states). ``CaseError`` for a model without charge convection; ``ConvergenceError`` after
@@ -144,17 +145,19 @@ def two_grid_coupling(problems: TwoGridProblems, case, voltage: float, model, st
     dp, q = one_way
     history = []
     for it in range(case.flow.max_coupling):
-        for name in ("free", "blocked"):
+        for name in branches:
             vel = transfer_velocity(fp.grid, _unpack(fp.grid, x[name])[0], cp.grid)
             electric[name] = model.solve(cp, case, voltage, state=electric[name].state, velocity=vel)
-        free = flows.free(restricted_force(problems, electric["free"]), initial=free)
-        g, blocked = flows.blocked(restricted_force(problems, electric["blocked"]), g_start=g, initial=blocked)
+        if "free" in branches:
+            free = flows.free(restricted_force(problems, electric["free"]), initial=free)
+        if "blocked" in branches:
+            g, blocked = flows.blocked(restricted_force(problems, electric["blocked"]), g_start=g, initial=blocked)
         pc = flows.characteristic(free, g, blocked)
         dp_new, q_new = pc.blocked_pressure_rise, free.flow_rate
         change = max(abs(dp_new - dp) / max(abs(dp_new), 1e-300), abs(q_new - q) / max(abs(q_new), 1e-300))
         gx = {"free": _pack(free), "blocked": _pack(blocked)}
         # the fixed point's residual |G(x) − x| / |G(x)| of the velocity, the worse branch
-        residual = max(np.linalg.norm(gx[n] - x[n]) / max(np.linalg.norm(gx[n]), 1e-300) for n in x)
+        residual = max(np.linalg.norm(gx[n] - x[n]) / max(np.linalg.norm(gx[n]), 1e-300) for n in branches)
         history.append(max(change, residual))
         dp, q = dp_new, q_new
         if log is not None:
@@ -162,7 +165,7 @@ def two_grid_coupling(problems: TwoGridProblems, case, voltage: float, model, st
                 f"residual {residual:.2e} ({time.perf_counter() - t0:.0f} s)")
         if history[-1] <= case.flow.coupling_tol:
             break
-        for name in x:
+        for name in branches:
             x[name] = mixers[name].update(x[name], w * gx[name] + (1.0 - w) * x[name])
     else:
         raise ConvergenceError("two-way electric-flow coupling on two grids (Picard)", history,
