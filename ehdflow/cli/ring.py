@@ -349,4 +349,94 @@ def add_ring_parser(subparsers):
     p.set_defaults(func=_fill_sweep)
     add_identify_parser(sub, fmt)
     add_pump_response_parser(sub, fmt)
+    add_fit_parser(sub, fmt)
     return ring
+
+
+# ---------------------------------------------------------------- ring fit (rom.fit)
+
+DEFAULT_OUT.update({"fit": "out/ring/fit"})
+EXAMPLES.update({
+    "fit": "example: ehdflow ring fit data/paper_ring_results.csv --fit k1 xi_m1 --out out/ring/fit",
+})
+#: the paper's stated results as a measured file (rom.measured.PAPER_RESULTS, not imported: SciPy)
+PAPER_RESULTS = shipped_root() / "data" / "paper_ring_results.csv"
+
+
+def _starts(values) -> dict:
+    """``--start NAME=VALUE`` (file units) -> {short name: SI value}."""
+    from rom.fit import FIT_PARAMETERS, parameter_name
+
+    out = {}
+    for item in values or ():
+        name, sep, text = item.partition("=")
+        try:
+            x = float(text)
+        except ValueError:
+            x = math.nan
+        if not sep or not math.isfinite(x):
+            raise CaseError("--start", item, "NAME=VALUE with a finite number (the parameter's file unit)")
+        short = parameter_name(name.strip())
+        out[short] = x * FIT_PARAMETERS[short][2]
+    return out
+
+
+def _fit(ns) -> int:
+    from ehdflow.config.files import read_toml
+    from ehdflow.io.atomic import write_text_atomic
+    from rom.fit import conditions_from, fit, fitted_case_text, write_fit
+    from rom.measured import load_measured
+
+    p = _load(ns)
+    data = load_measured(ns.data, "measured data")
+    v = _arg("--voltage-kV", "drive", "voltage_kV", ns.voltage_kV) * KV if ns.voltage_kV is not None else None
+    f = _arg("--frequency-Hz", "drive", "frequency_Hz", ns.frequency_Hz) if ns.frequency_Hz is not None else None
+    d = _arg("--duty", "drive", "duty", ns.duty) if ns.duty is not None else None
+    dur = _duration("--steady-duration-s", ns.steady_duration_s, p)
+    _arg("--rtol", "simulation", "rtol", ns.rtol)
+    if not (isinstance(ns.max_evaluations, int) and 1 <= ns.max_evaluations <= 100_000):
+        raise CaseError("--max-evaluations", ns.max_evaluations, "an integer in [1, 100000]")
+    cond = conditions_from(p, v, f, d, steady_duration=dur, rtol=ns.rtol, atol=min(1e-10, ns.rtol * 1e-3))
+    names = ns.fit or None
+    kw = {"names": names} if names else {}
+    result = fit(p, data, cond=cond, start=_starts(ns.start), confidence=ns.confidence,
+                 max_evaluations=ns.max_evaluations, progress=_progress(ns, p, "ring fit"), **kw)
+    options = {"data": str(ns.data), "fit": list(result.names), "start": ns.start or [],
+               "confidence": ns.confidence, "max_evaluations": ns.max_evaluations}
+    summary = write_fit(p, data, result, ns.out, cond, options)
+    from pathlib import Path
+
+    write_text_atomic(Path(ns.out) / "fitted_robot.toml",
+                      fitted_case_text(read_toml(ns.params, "--params"), str(Path(ns.params).parent), result))
+    return _report(summary, ns)
+
+
+def add_fit_parser(sub, fmt):
+    """``ring fit``: k1, ξ_m1, the pump response time and a pump scale by least squares (rom.fit)."""
+    p = sub.add_parser("fit", help="fit k1, xi_m1, the pump response time and scale to measurements",
+                       description="Least squares (scipy.optimize.least_squares) of the robot's rolling resistance "
+                                   "k1, viscous loss xi_m1, pump response time tau_p and a pump pressure scale "
+                                   "against a measured CSV (omega(t), mean omega per drive, distance, static lift; "
+                                   "units in the column names, rom/measured.py). Reports the estimates with "
+                                   "intervals from the Jacobian at the optimum and the misfit per data kind; "
+                                   "writes fit.json, fit.csv, fit.png and fitted_robot.toml (docs/ring_model.md).",
+                       epilog=EXAMPLES["fit"], formatter_class=fmt)
+    p.add_argument("data", nargs="?", default=str(PAPER_RESULTS), metavar="CSV",
+                   help="measured CSV (default: the paper's stated results, data/paper_ring_results.csv)")
+    _common(p, "fit")
+    p.add_argument("--fit", nargs="+", default=None, metavar="NAME",
+                   help="parameters to fit: k1, xi_m1, tau_p, pump_scale (or their case keys; default: all four)")
+    p.add_argument("--start", action="append", metavar="NAME=VALUE",
+                   help="starting value in the parameter's file unit (xi_m1 in uN m s, tau_p in ms; default: the "
+                        "robot's), repeatable")
+    p.add_argument("--voltage-kV", type=float, default=None, help="drive of rows without voltage_kV [kV]")
+    p.add_argument("--frequency-Hz", type=float, default=None, help="drive of rows without frequency_Hz [Hz]")
+    p.add_argument("--duty", type=float, default=None, help="duty (0-1) of rows without duty_pct")
+    p.add_argument("--steady-duration-s", type=float, default=10.0,
+                   help="simulated time of a steady mean speed [s] (default: %(default)s)")
+    p.add_argument("--confidence", type=float, default=0.95, help="confidence of the intervals (default: 0.95)")
+    p.add_argument("--rtol", type=float, default=1e-6, help="integrator tolerance (default: %(default)s)")
+    p.add_argument("--max-evaluations", type=int, default=200,
+                   help="residual evaluations of the least squares, Jacobian ones included (default: %(default)s)")
+    p.set_defaults(func=_fit)
+    return p
