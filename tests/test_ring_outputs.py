@@ -35,7 +35,8 @@ def test_every_ring_subcommand_has_its_own_default_out():
     outs = {cmd: p.parse_args([] if cmd != "pump-response" else ["case.toml", "--voltages-kV", "1"]).out
             for cmd, p in subs.items()}
     assert set(subs) >= {"simulate", "duty-sweep", "regime-map", "fill-sweep", "identify", "pump-response"}
-    assert len(set(outs.values())) == len(outs), outs
+    distinct = {id(p): outs[cmd] for cmd, p in subs.items()}   # an alias (optimize) is the same parser
+    assert len(set(distinct.values())) == len(distinct), outs
     for cmd, out in DEFAULT_OUT.items():
         assert outs[cmd] == out == f"out/ring/{cmd}"
     # no default is inside another's (a run's clean-up of its folder would reach the other's files)

@@ -350,6 +350,7 @@ def add_ring_parser(subparsers):
     add_identify_parser(sub, fmt)
     add_pump_response_parser(sub, fmt)
     add_fit_parser(sub, fmt)
+    add_optimise_parsers(sub, fmt)
     return ring
 
 
@@ -439,4 +440,103 @@ def add_fit_parser(sub, fmt):
     p.add_argument("--max-evaluations", type=int, default=200,
                    help="residual evaluations of the least squares, Jacobian ones included (default: %(default)s)")
     p.set_defaults(func=_fit)
+    return p
+
+
+# ---------------------------------------------------------------- ring optimise, frequency-sweep (rom.optimise)
+
+DEFAULT_OUT.update({"optimise": "out/ring/optimise", "frequency-sweep": "out/ring/frequency-sweep"})
+EXAMPLES.update({
+    "optimise": "example: ehdflow ring optimise --volume-mL 0.4 0.4 --generations 6 --out out/ring/optimise",
+    "frequency-sweep": "example: ehdflow ring frequency-sweep --frequencies-Hz 1:20:1 --out out/ring/frequency-sweep",
+})
+#: ring optimise's box options: (option, design variable, CLI unit)
+BOX_OPTIONS = (("--volume-mL", "volume_mL"), ("--duty", "duty"), ("--frequency-Hz", "frequency_Hz"),
+               ("--voltage-kV", "voltage_kV"))
+
+
+def _positive_int(flag: str, value, hi: int) -> int:
+    if not (isinstance(value, int) and 1 <= value <= hi):
+        raise CaseError(flag, value, f"an integer in [1, {hi}]")
+    return value
+
+
+def _optimise(ns) -> int:
+    from rom.optimise import load_power_curve, optimise_design
+
+    p = _load(ns)
+    bounds = {}
+    for flag, name in BOX_OPTIONS:
+        pair = getattr(ns, name)
+        if pair is not None:
+            if not all(isinstance(x, (int, float)) and math.isfinite(x) for x in pair):
+                raise CaseError(flag, pair, "two finite numbers LO HI")
+            bounds[name] = tuple(pair)
+    dur = _duration("--duration-s", ns.duration_s, p)
+    _arg("--rtol", "simulation", "rtol", ns.rtol)
+    power = load_power_curve(ns.power_curve, sum(p.electrodes.pairs)) if ns.power_curve else None
+    if not (math.isfinite(ns.min_breakdown_margin) and ns.min_breakdown_margin > 0):
+        raise CaseError("--min-breakdown-margin", ns.min_breakdown_margin, "a number > 0")
+    summary = optimise_design(p, ns.out, bounds, ns.goal, dur, power, ns.min_breakdown_margin, ns.seed,
+                              _positive_int("--popsize", ns.popsize, 100),
+                              _positive_int("--generations", ns.generations, 1000), not ns.no_check, ns.rtol,
+                              progress=_progress(ns, p, "ring optimise"))
+    return _report(summary, ns)
+
+
+def _frequency_sweep(ns) -> int:
+    from rom.optimise import frequency_sweep
+
+    p = _load(ns)
+    freqs = list(parse_values("--frequencies-Hz", ns.frequencies_Hz, "Hz"))
+    if len(freqs) > MAX_POINTS:
+        raise CaseError("--frequencies-Hz", len(freqs), f"at most {MAX_POINTS} frequencies")
+    for f in freqs:
+        _arg("--frequencies-Hz", "drive", "frequency_Hz", f)
+    v = _arg("--voltage-kV", "drive", "voltage_kV", ns.voltage_kV) * KV if ns.voltage_kV is not None \
+        else p.drive.voltage
+    d = _arg("--duty", "drive", "duty", ns.duty) if ns.duty is not None else p.drive.duty
+    dur = _duration("--duration-s", ns.duration_s, p)
+    _periods("--frequencies-Hz", max(freqs), dur, d, p)
+    _check_table(ns, p, [v])
+    return _report(frequency_sweep(p, ns.out, freqs, v, d, dur, progress=_progress(ns, p, "ring frequency-sweep")),
+                   ns)
+
+
+def add_optimise_parsers(sub, fmt):
+    """``ring optimise`` (alias ``optimize``) and ``ring frequency-sweep`` (rom.optimise)."""
+    p = sub.add_parser("optimise", aliases=["optimize"], help="best fill, duty, frequency and voltage for speed",
+                       description="Maximises the steady mean speed (or the speed per watt, P = V I(V) D from "
+                                   "--power-curve) over fill volume, duty, drive frequency and voltage within the "
+                                   "drive circuit's limits (drive.max_frequency_Hz, drive.max_frequency_voltage_kV), "
+                                   "the pump curve's range and, with a power curve carrying breakdown_margin, the "
+                                   "breakdown margin: differential evolution (seeded), then a bounded Nelder-Mead "
+                                   "polish, then a direct sweep about the optimum as a check (docs/ring_model.md). "
+                                   "LO = HI fixes a variable.",
+                       epilog=EXAMPLES["optimise"], formatter_class=fmt)
+    _common(p, "optimise")
+    p.add_argument("--goal", default="speed", choices=("speed", "speed_per_watt"), help="what to maximise")
+    for flag, name in BOX_OPTIONS:
+        p.add_argument(flag, dest=name, type=float, nargs=2, default=None, metavar=("LO", "HI"),
+                       help=f"search range of {name} (default: rom.optimise.DEFAULT_BOUNDS, cut to the limits)")
+    p.add_argument("--duration-s", type=float, default=10.0, help="simulated time of each design [s]")
+    p.add_argument("--power-curve", default=None, metavar="CSV",
+                   help="pump_curve.csv with voltage_kV and current_uA or current_per_pair_uA (and breakdown_margin)")
+    p.add_argument("--min-breakdown-margin", type=float, default=1.2,
+                   help="required breakdown margin with --power-curve (default: %(default)s)")
+    p.add_argument("--seed", type=int, default=1, help="seed of the differential evolution")
+    p.add_argument("--popsize", type=int, default=6, help="population per free variable (default: %(default)s)")
+    p.add_argument("--generations", type=int, default=12, help="most generations (default: %(default)s)")
+    p.add_argument("--rtol", type=float, default=1e-6, help="integrator tolerance (default: %(default)s)")
+    p.add_argument("--no-check", action="store_true", help="skip the direct sweep about the optimum")
+    p.set_defaults(func=_optimise)
+
+    q = sub.add_parser("frequency-sweep", help="mean speed vs drive frequency, beside the slug's resonance",
+                       epilog=EXAMPLES["frequency-sweep"], formatter_class=fmt)
+    _common(q, "frequency-sweep")
+    add_values_option(q, "--frequencies-Hz", "Hz", "drive frequencies", default=["1:20:1"])
+    q.add_argument("--voltage-kV", type=float, default=None, help="drive amplitude [kV] (default: the robot's)")
+    q.add_argument("--duty", type=float, default=None, help="duty in (0, 1] (default: the robot's)")
+    q.add_argument("--duration-s", type=float, default=10.0, help="simulated time of each frequency [s]")
+    q.set_defaults(func=_frequency_sweep)
     return p
