@@ -260,14 +260,17 @@ class FitResult:
     residual: np.ndarray      # weighted, every row
     note: str = ""
     wall_time_s: float = 0.0
+    total_evaluations: int = 0   # the Jacobian's included
 
 
 def fit(params, data, names=DEFAULT_FIT, cond: Conditions | None = None, start: dict | None = None,
-        confidence: float = 0.95, max_evaluations: int = 200, diff_step: float = 1e-3, progress=None) -> FitResult:
+        confidence: float = 0.95, max_evaluations: int = 100, diff_step: float = 1e-3, tol: float = 1e-5,
+        progress=None) -> FitResult:
     """Least-squares fit of the parameters ``names`` of RobotParams ``params`` to the MeasuredData ``data``.
 
-    ``start``: {name: SI value} replacing the robot's values as the starting point; ``progress(done, total,
-    text)`` after each evaluation.
+    ``start``: {name: SI value} replacing the robot's values as the starting point; ``max_evaluations``: of the
+    residuals, not counting the Jacobian's; ``tol``: the relative change of the cost and of the log parameters
+    that ends the search (``ftol``, ``xtol``); ``progress(done, total, text)`` after each evaluation.
     """
     from scipy.optimize import least_squares
     from scipy.stats import t as student_t
@@ -305,6 +308,7 @@ def fit(params, data, names=DEFAULT_FIT, cond: Conditions | None = None, start: 
     base_curve = params.pump.curve
     fit_rows = [rows[i] for i in fitted]
     evaluations = [0]
+    expected = max_evaluations * (len(names) + 1)   # each iteration: one evaluation and a Jacobian of len(names)
 
     def model_of(x, which):
         p = with_parameters(params, dict(zip(names, np.exp(x))), base_curve)
@@ -314,14 +318,14 @@ def fit(params, data, names=DEFAULT_FIT, cond: Conditions | None = None, start: 
         evaluations[0] += 1
         r = residuals(model_of(x, fit_rows), fit_rows)
         if progress:
-            progress(min(evaluations[0], max_evaluations), max_evaluations, "evaluations")
+            progress(min(evaluations[0], expected), expected, "evaluations (Jacobian included; most)")
         return r
 
     lx0 = np.log([x0[n] for n in names])
     lo = np.log([FIT_PARAMETERS[n][4][0] * FIT_PARAMETERS[n][2] for n in names])
     hi = np.log([FIT_PARAMETERS[n][4][1] * FIT_PARAMETERS[n][2] for n in names])
     sol = least_squares(fun, lx0, bounds=(lo, hi), method="trf", diff_step=diff_step, max_nfev=max_evaluations,
-                        x_scale=1.0)
+                        x_scale=1.0, ftol=tol, xtol=tol)
     x = sol.x
     est = dict(zip(names, np.exp(x)))
     model = model_of(x, rows)
@@ -371,7 +375,7 @@ def fit(params, data, names=DEFAULT_FIT, cond: Conditions | None = None, start: 
     status = "converged" if sol.status > 0 else ("evaluation limit" if sol.status == 0 else "failed")
     return FitResult(names, x0, {k: float(v) for k, v in est.items()}, interval, lsig, corr, confidence, dof,
                      s2, rms, float(math.sqrt(ssr / n)), f"{status}: {sol.message}", int(sol.nfev), model, r_all,
-                     note, time.perf_counter() - t0)
+                     note, time.perf_counter() - t0, evaluations[0] + 1)
 
 
 def fit_summary(result: FitResult, data, rows=None) -> dict:
@@ -407,7 +411,8 @@ def fit_summary(result: FitResult, data, rows=None) -> dict:
             "misfit": {"rms_residual_by_kind": {k: {"value": v, "unit": KIND_UNITS[k], "what": KIND_LABELS[k]}
                                                 for k, v in result.rms_by_kind.items()},
                        "weighted_rms": result.weighted_rms},
-            "status": result.status, "evaluations": result.nfev, "wall_time_s": result.wall_time_s,
+            "status": result.status, "evaluations": result.nfev,
+            "evaluations_with_jacobian": result.total_evaluations, "wall_time_s": result.wall_time_s,
             "rows": checked, "max_statements": check_max_groups(rows, result.model)}
 
 

@@ -211,3 +211,25 @@ def load_measured(path, key: str = "measured data") -> MeasuredData:
     if not path.is_file():
         raise CaseError(key, str(path), "an existing CSV file of measurements")
     return parse_measured(read_text(path, key, "a readable CSV file"), key, str(path))
+
+
+def overlay_steady_speeds(ax, voltage: float, frequency: float, path=None) -> int:
+    """Plot the steady mean speeds of a measured file (default: the paper's stated results) at ``voltage`` [V]
+    and ``frequency`` [Hz] on a duty [%] axis: a value with its uncertainty as an error bar, a bound as a
+    triangle pointing into its allowed side. Returns the number of rows drawn (0 if the file is unreadable)."""
+    try:
+        data = load_measured(PAPER_RESULTS if path is None else path)
+    except CaseError:
+        return 0
+    rows = [m for m in data.rows if m.kind == "mean_omega" and m.duty is not None
+            and (m.voltage is None or abs(m.voltage - voltage) <= 1e-6 * abs(voltage))
+            and (m.frequency is None or abs(m.frequency - frequency) <= 1e-9 * frequency)]
+    name = "paper (stated)" if path is None else "measured"
+    labelled = set()
+    for m in rows:
+        marker = {"=": "D", ">=": "^", "<=": "v"}.get(m.relation, "D")
+        label = name if m.relation == "=" else f"{name}, bound"
+        ax.errorbar([m.duty * 100], [m.value], yerr=[m.uncertainty or 0.0] if m.relation == "=" else None,
+                    fmt=marker, color="black", ms=5, mfc="none", label=None if label in labelled else label)
+        labelled.add(label)
+    return len(rows)

@@ -22,6 +22,7 @@ from ehdflow.io.atomic import write_json_atomic
 from ehdflow.io.figures import new_figure, outside_legend, save_figure, series_label
 from ehdflow.io.tables import write_csv
 from rom.dynamics import PumpFlowWarning, RingModel, simulate
+from rom.measured import overlay_steady_speeds
 from rom.metrics import REGIMES, thresholds_summary
 from rom.metrics import classify as classify_motion
 from rom.published import angular_velocity_eq17
@@ -139,6 +140,7 @@ def duty_sweep(params, out_dir, voltage=4.5e3, frequency=5.0, duties=None, durat
     ax.plot(duties * 100, speeds, "o-", label="corrected 2-DOF model")
     ax.plot(duties * 100, eq17, "s--", label="paper eq. 17 (repaired)")
     ax.axvline(70, color="grey", ls=":", label="paper's optimum (70 %)")
+    overlay_steady_speeds(ax, voltage, frequency)   # data/paper_ring_results.csv at this drive
     ax.set(xlabel="duty [%]", ylabel="mean angular velocity [rad/s]",
            title=f"{voltage / KV:g} kV, {frequency:g} Hz")
     outside_legend(ax)

@@ -168,3 +168,16 @@ def test_cli_fit_writes_outputs_and_errors(robot, tmp_path, capsys):
     assert main(["ring", "fit", str(csv), "--fit", "mu", "--out", str(tmp_path / "bad")]) == 2
     assert "--fit" in capsys.readouterr().err
     assert main(["ring", "fit", str(tmp_path / "missing.csv"), "--out", str(tmp_path / "bad2")]) == 2
+
+
+def test_duty_sweep_overlays_the_paper_rows():
+    """The duty sweep's figure carries the paper's steady speeds at its drive (4 rows at 4.5 kV, 5 Hz: 0.8 at
+    70 % and the bounds at 50, 60 and 90 %; 1 at 5.5 kV; none at 3 kV)."""
+    from ehdflow.io.figures import new_figure
+    from rom.measured import overlay_steady_speeds
+
+    counts = []
+    for v in (4.5e3, 5.5e3, 3e3):
+        _, ax = new_figure()
+        counts.append(overlay_steady_speeds(ax, v, 5.0))
+    assert counts == [4, 1, 0]

@@ -437,8 +437,9 @@ def add_fit_parser(sub, fmt):
                    help="simulated time of a steady mean speed [s] (default: %(default)s)")
     p.add_argument("--confidence", type=float, default=0.95, help="confidence of the intervals (default: 0.95)")
     p.add_argument("--rtol", type=float, default=1e-6, help="integrator tolerance (default: %(default)s)")
-    p.add_argument("--max-evaluations", type=int, default=200,
-                   help="residual evaluations of the least squares, Jacobian ones included (default: %(default)s)")
+    p.add_argument("--max-evaluations", type=int, default=100,
+                   help="most residual evaluations of the least squares, not counting the finite-difference "
+                        "Jacobian's (default: %(default)s)")
     p.set_defaults(func=_fit)
     return p
 
