@@ -421,7 +421,6 @@ def write_fit(params, data, result: FitResult, out_dir, cond: Conditions, option
     conditions, value, model, residual) and fit.png (data against the fitted model) in ``out_dir``."""
     from pathlib import Path
 
-    from ehdflow.io.figures import new_figure, outside_legend, save_figure
     from ehdflow.io.tables import write_csv
     from rom.studies import pump_summary, write_meta
 
@@ -448,31 +447,78 @@ def write_fit(params, data, result: FitResult, out_dir, cond: Conditions, option
         "uncertainty": [math.nan if m.uncertainty is None else m.in_file_unit(m.uncertainty) for m in rows],
         "model": [m.in_file_unit(v) for m, v in zip(rows, result.model)],
         "weighted_residual": list(result.residual)})
-    kinds = data.kinds()
-    fig, axes = new_figure(len(kinds), 1, figsize=(7, 2.6 * len(kinds)), squeeze=False)
-    for ax, kind in zip(axes[:, 0], kinds):
-        idx = [i for i, m in enumerate(rows) if m.kind == kind]
-        if kind in ("omega", "mean_omega_t", "distance"):
-            x = [rows[i].time for i in idx]
-            xlabel = "time [s]"
-        elif kind == "lift":
-            x = [rows[i].voltage / KV for i in idx]
-            xlabel = "voltage [kV]"
-        else:
-            x = [cond_of(rows[i], "duty", cond.duty, 0.01) for i in idx]
-            xlabel = "duty [%]"
-        y = [rows[i].in_file_unit(rows[i].value) for i in idx]
-        err = [rows[i].in_file_unit(rows[i].uncertainty) if rows[i].uncertainty else 0.0 for i in idx]
-        ax.errorbar(x, y, yerr=err, fmt="o", ms=3, lw=0.8, label="measured")
-        order = np.argsort(x)
-        ax.plot(np.asarray(x)[order], np.asarray([rows[i].in_file_unit(result.model[i]) for i in idx])[order],
-                "-" if len(idx) > 8 else "s--", lw=1, ms=3, label="fitted model")
-        ax.set(xlabel=xlabel, ylabel=f"{KIND_LABELS[kind]} [{KIND_UNITS[kind]}]")
-        outside_legend(ax)
-    save_figure(fig, out / "fit.png", bbox_inches="tight")
+    _plot_fit(out / "fit.png", rows, result.model, cond, params)
     opts = {**options, "data_sha256": data.sha256, "conditions_SI": cond.__dict__}
     write_meta(out / "fit.json", params, "fit", opts, summary)
     return summary
+
+
+def _x_axis(kind, rows, cond, params):
+    """(x of each row, axis label): time for a time response; duty (or voltage, or fill, whichever varies) for a
+    steady speed; voltage (or fill) for a lift."""
+    def val(m, attr, default, scale):
+        v = getattr(m, attr)
+        return (default if v is None else v) / scale
+
+    cols = {"duty": ([val(m, "duty", cond.duty, 0.01) for m in rows], "duty [%]"),
+            "voltage": ([val(m, "voltage", cond.voltage, KV) for m in rows], "voltage [kV]"),
+            "volume": ([val(m, "volume", params.liquid.volume, ML) for m in rows], "fill [mL]")}
+    if kind in ("omega", "mean_omega_t", "distance"):
+        return [m.time for m in rows], "time [s]"
+    order = ("duty", "voltage", "volume") if kind == "mean_omega" else ("voltage", "volume")
+    for name in order:
+        if len(set(cols[name][0])) > 1:
+            return cols[name]
+    return cols[order[0]]
+
+
+def _plot_fit(path, rows, model, cond, params) -> None:
+    """fit.png: per data kind, the measured values (error bars; a bound as a triangle into its allowed side; a
+    stated optimum as a star at its row) against the fitted model, one series per drive."""
+    from ehdflow.io.figures import new_figure, outside_legend, save_figure
+
+    kinds = sorted({m.kind for m in rows}, key=list(KIND_UNITS).index)
+    fig, axes = new_figure(len(kinds), 1, figsize=(7, 2.6 * len(kinds)), squeeze=False)
+    for ax, kind in zip(axes[:, 0], kinds):
+        idx = [i for i, m in enumerate(rows) if m.kind == kind]
+        x, xlabel = _x_axis(kind, [rows[i] for i in idx], cond, params)
+        varied = xlabel.split(" ")[0]   # time, duty, voltage or fill: the other conditions make a series
+        groups = {}
+        for j, i in enumerate(idx):
+            m = rows[i]
+            key = (m.relation == "max",) + tuple(
+                None if a is None else round(a, 9) for name, a in
+                (("voltage", m.voltage), ("frequency", m.frequency), ("fill", m.volume), ("duty", m.duty))
+                if name != varied)
+            groups.setdefault(key, []).append(j)
+        labelled = set()
+
+        def once(label):
+            out = None if label in labelled else label
+            labelled.add(label)
+            return out
+
+        for j, i in enumerate(idx):
+            m = rows[i]
+            y = m.in_file_unit(m.value)
+            if m.relation == "max":
+                if m.value == max(rows[k].value for k in idx if rows[k].relation == "max"):
+                    ax.plot([x[j]], [m.in_file_unit(model[i])], "*", ms=12, mfc="none", color="C3",
+                            label=once("stated optimum"))
+                continue
+            if m.relation == "=":
+                ax.errorbar([x[j]], [y], yerr=[m.in_file_unit(m.uncertainty)] if m.uncertainty else None, fmt="o",
+                            ms=3, lw=0.8, color="C0", label=once("measured"))
+            else:
+                ax.plot([x[j]], [y], "^" if m.relation == ">=" else "v", ms=6, mfc="none", color="C0",
+                        label=once("stated bound"))
+        for g in groups.values():
+            order = sorted(g, key=lambda j: x[j])
+            ax.plot([x[j] for j in order], [rows[idx[j]].in_file_unit(model[idx[j]]) for j in order],
+                    "-" if len(order) > 8 else "s:", lw=1, ms=3, color="C1", label=once("fitted model"))
+        ax.set(xlabel=xlabel, ylabel=f"{KIND_LABELS[kind]} [{KIND_UNITS[kind]}]")
+        outside_legend(ax)
+    save_figure(fig, path, bbox_inches="tight")
 
 
 def fitted_case_text(raw: dict, base_dir: str, result: FitResult) -> str:

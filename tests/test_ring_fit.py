@@ -163,7 +163,9 @@ def test_cli_fit_writes_outputs_and_errors(robot, tmp_path, capsys):
     assert est["value"] == pytest.approx(0.7, rel=1e-3)
     assert est["interval"][0] <= est["value"] <= est["interval"][1]
     assert (out / "fit.csv").read_text().splitlines()[0].startswith("line,kind,time_s")
-    assert "viscous_coefficient_uN_m_s = " in (out / "fitted_robot.toml").read_text()
+    refit = load_params(out / "fitted_robot.toml")   # the robot with the estimate put in loads as a case
+    assert refit.ring.viscous_coefficient == pytest.approx(est["value"] * 1e-6, rel=1e-12)
+    assert refit.ring.rolling_resistance == robot.ring.rolling_resistance
     assert (out / "fit.png").is_file()
     assert main(["ring", "fit", str(csv), "--fit", "mu", "--out", str(tmp_path / "bad")]) == 2
     assert "--fit" in capsys.readouterr().err
