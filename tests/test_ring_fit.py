@@ -183,3 +183,16 @@ def test_duty_sweep_overlays_the_paper_rows():
         _, ax = new_figure()
         counts.append(overlay_steady_speeds(ax, v, 5.0))
     assert counts == [4, 1, 0]
+
+
+@pytest.mark.slow
+def test_paper_results_fit_within_two_minutes(robot, tmp_path):
+    """All four parameters against the paper's stated results, as `ehdflow ring fit` runs it: done within 2 min
+    of CPU, and the statements do not determine the parameters (the summary says so)."""
+    import time
+
+    t0 = time.process_time()
+    res = fit(robot, load_measured(PAPER_RESULTS), cond=Conditions(4.5e3, 5.0, 0.7))
+    assert time.process_time() - t0 < 120
+    assert res.status.startswith("converged")
+    assert "poorly determined" in res.note

@@ -158,3 +158,15 @@ def test_cli_frequency_sweep(tmp_path):
     assert [p["frequency_Hz"] for p in d["points"]] == [2.0, 4.0, 6.0]
     assert (out / "frequency_sweep.csv").read_text().startswith("frequency_Hz,angular_velocity_rad_s,regime")
     assert main(["ring", "frequency-sweep", "--frequencies-Hz", "0", "--out", str(tmp_path / "b")]) == 2
+
+
+@pytest.mark.slow
+def test_shipped_robot_optimum_over_all_four_variables(robot, tmp_path):
+    """`ehdflow ring optimise` on the shipped robot (10 s runs): its own direct sweep about the optimum finds
+    nothing better, and duty and voltage sit at their upper bounds (the mean speed rises with both)."""
+    from rom.optimise import optimise_design
+
+    s = optimise_design(robot, tmp_path)
+    assert s["neighbourhood_check"]["ok"]
+    assert s["at_bound"]["duty"] == "upper" and s["at_bound"]["voltage_kV"] == "upper"
+    assert s["optimum"]["voltage_kV"] <= 5.2 and s["optimum"]["frequency_Hz"] <= 20.0
