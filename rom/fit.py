@@ -263,12 +263,13 @@ class FitResult:
     total_evaluations: int = 0   # the Jacobian's included
 
 
-def fit(params, data, names=DEFAULT_FIT, cond: Conditions | None = None, start: dict | None = None,
+def fit(params, data, names=None, cond: Conditions | None = None, start: dict | None = None,
         confidence: float = 0.95, max_evaluations: int = 100, diff_step: float = 1e-3, tol: float = 1e-5,
         progress=None) -> FitResult:
     """Least-squares fit of the parameters ``names`` of RobotParams ``params`` to the MeasuredData ``data``.
 
-    ``start``: {name: SI value} replacing the robot's values as the starting point; ``max_evaluations``: of the
+    ``names``: default all four (without ``tau_p`` when a pump response file is read); ``start``: {name: SI value}
+    replacing the robot's values as the starting point; ``max_evaluations``: of the
     residuals, not counting the Jacobian's; ``tol``: the relative change of the cost and of the log parameters
     that ends the search (``ftol``, ``xtol``); ``progress(done, total, text)`` after each evaluation.
     """
@@ -276,12 +277,15 @@ def fit(params, data, names=DEFAULT_FIT, cond: Conditions | None = None, start: 
     from scipy.stats import t as student_t
 
     t0 = time.perf_counter()
+    responded = getattr(params.pump.curve, "response", None) is not None
+    if names is None:   # all four; τ_p only where no pump response file replaces it
+        names = tuple(n for n in DEFAULT_FIT if not (n == "tau_p" and responded))
     names = tuple(dict.fromkeys(parameter_name(n) for n in names))
     if not names:
         raise CaseError("--fit", [], "at least one of " + ", ".join(FIT_PARAMETERS))
     if not 0.5 <= confidence < 1.0:
         raise CaseError("--confidence", confidence, "in [0.5, 1)")
-    if "tau_p" in names and getattr(params.pump.curve, "response", None) is not None:
+    if "tau_p" in names and responded:
         raise CaseError("--fit", "tau_p", "left out with a pump response file (its τ_on, τ_off replace "
                         "pump.response_time_ms)", hint=f"response: {params.pump.curve.response.source}")
     cond = cond or conditions_from(params)

@@ -196,3 +196,24 @@ def test_paper_results_fit_within_two_minutes(robot, tmp_path):
     assert time.process_time() - t0 < 120
     assert res.status.startswith("converged")
     assert "poorly determined" in res.note
+
+
+def test_a_pump_response_file_keeps_tau_p_out(robot):
+    """With a pump response file (its τ_on, τ_off replace pump.response_time_ms) the default fit leaves τ_p out,
+    and asking for it is an input error."""
+    from dataclasses import replace
+
+    from rom.pump import PumpResponse, RingPumpCurve
+
+    c = robot.pump.curve
+    rc = RingPumpCurve(c.voltage_V, c.pressure_Pa, c.flow_rate_m3_s, c.pairs, c.source,
+                       voltage_range=(c.voltage_V[1], c.voltage_V[-1]), extrapolation="none",
+                       response=PumpResponse(((4.5e3, 0.02, 0.0, 0.02, 0.0),), "test response"), flow_limited=False)
+    p = replace(robot, pump=replace(robot.pump, curve=rc))
+    data = MeasuredData((Measurement("mean_omega", 0.5, 2), Measurement("mean_omega", 0.9, 3, duty=0.9)), "", "x",
+                        "0")
+    res = fit(p, data, cond=Conditions(4.5e3, 5.0, 0.7, steady_duration=2.0), max_evaluations=1)
+    assert res.names == ("k1", "xi_m1", "pump_scale")
+    with pytest.raises(CaseError) as e:
+        fit(p, data, names=("tau_p",))
+    assert e.value.key == "--fit" and "response file" in e.value.allowed

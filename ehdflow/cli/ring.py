@@ -426,7 +426,8 @@ def add_fit_parser(sub, fmt):
                    help="measured CSV (default: the paper's stated results, data/paper_ring_results.csv)")
     _common(p, "fit")
     p.add_argument("--fit", nargs="+", default=None, metavar="NAME",
-                   help="parameters to fit: k1, xi_m1, tau_p, pump_scale (or their case keys; default: all four)")
+                   help="parameters to fit: k1, xi_m1, tau_p, pump_scale (or their case keys; default: all four, "
+                        "tau_p left out when a pump response file is read)")
     p.add_argument("--start", action="append", metavar="NAME=VALUE",
                    help="starting value in the parameter's file unit (xi_m1 in uN m s, tau_p in ms; default: the "
                         "robot's), repeatable")
