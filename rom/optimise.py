@@ -345,34 +345,58 @@ def frequency_sweep(params, out_dir, frequencies, voltage: float, duty: float, d
                     rtol: float = 1e-6, progress=None) -> dict:
     """Steady mean speed against the drive frequency [Hz] at ``voltage`` [V], ``duty``; beside the slug's
     natural frequency. Writes frequency_sweep.csv / .png / .json."""
+    return _dynamic_sweep(params, out_dir, "frequency", frequencies, voltage, duty, params.drive.frequency, duration,
+                          rtol, progress)
+
+
+def fill_speed_sweep(params, out_dir, volumes_mL, voltage: float, frequency: float, duty: float,
+                     duration: float = 10.0, rtol: float = 1e-6, progress=None) -> dict:
+    """Steady mean speed against the fill volume [mL] (the dynamic counterpart of the static ``fill_sweep``),
+    with the slug's natural frequency of each fill. Writes dynamic_fill_sweep.csv / .png / .json."""
+    return _dynamic_sweep(params, out_dir, "volume", volumes_mL, voltage, duty, frequency, duration, rtol, progress)
+
+
+def _dynamic_sweep(params, out_dir, axis, values, voltage, duty, frequency, duration, rtol, progress) -> dict:
     from ehdflow.io.figures import new_figure, outside_legend, save_figure
     from ehdflow.io.tables import write_csv
     from rom.dynamics import RingModel
     from rom.studies import pump_summary, write_meta
 
-    freqs = np.asarray(frequencies, dtype=float)
-    rows = []
-    for k, f in enumerate(freqs):
-        rows.append(evaluate_design(params, (params.liquid.volume / ML, duty, f, voltage / KV), duration,
-                                    rtol=rtol))
+    xs = np.asarray(values, dtype=float)
+    volume = params.liquid.volume / ML
+    rows, f_n = [], []
+    for k, x in enumerate(xs):
+        design = (volume, duty, x, voltage / KV) if axis == "frequency" else (x, duty, frequency, voltage / KV)
+        rows.append(evaluate_design(params, design, duration, rtol=rtol))
+        f_n.append(natural_frequency(RingModel.from_params(params.with_volume(design[0] * ML))))
         if progress:
-            progress(k + 1, len(freqs), f"frequencies, {f:g} Hz")
+            progress(k + 1, len(xs), f"{'frequencies' if axis == 'frequency' else 'fills'}, {x:g} "
+                                     f"{'Hz' if axis == 'frequency' else 'mL'}")
     speeds = np.array([r["mean_angular_velocity_rad_s"] for r in rows])
-    f_n = natural_frequency(RingModel.from_params(params))
+    name, col, label = (("frequency_sweep", "frequency_Hz", "drive frequency [Hz]") if axis == "frequency" else
+                        ("dynamic_fill_sweep", "volume_mL", "fill volume [mL]"))
     out = Path(out_dir)
-    write_csv(out / "frequency_sweep.csv", {"frequency_Hz": freqs, "angular_velocity_rad_s": speeds,
-                                            "regime": [r["regime"] for r in rows]})
+    write_csv(out / f"{name}.csv", {col: xs, "angular_velocity_rad_s": speeds, "regime": [r["regime"] for r in rows],
+                                    "natural_frequency_Hz": f_n})
     fig, ax = new_figure()
-    ax.plot(freqs, speeds, "o-", label=f"{voltage / KV:g} kV, duty {duty * 100:g} %")
-    ax.axvline(f_n, color="grey", ls=":", label=f"slug natural frequency {f_n:.2f} Hz")
-    ax.axvline(5.0, color="grey", ls="--", lw=0.8, label="paper's drive, 5 Hz")
-    ax.set(xlabel="drive frequency [Hz]", ylabel="mean angular velocity [rad/s]")
+    if axis == "frequency":
+        ax.plot(xs, speeds, "o-", label=f"{voltage / KV:g} kV, duty {duty * 100:g} %")
+        ax.axvline(f_n[0], color="grey", ls=":", label=f"slug natural frequency {f_n[0]:.2f} Hz")
+        ax.axvline(5.0, color="grey", ls="--", lw=0.8, label="paper's drive, 5 Hz")
+    else:
+        ax.plot(xs, speeds, "o-", label=f"{voltage / KV:g} kV, {frequency:g} Hz, duty {duty * 100:g} %")
+        ax.axvline(1.2, color="grey", ls=":", label="paper's static optimum (1.2 mL, Fig. 7)")
+    ax.set(xlabel=label, ylabel="mean angular velocity [rad/s]", title=f"{duration:g} s from rest")
     outside_legend(ax)
-    save_figure(fig, out / "frequency_sweep.png", bbox_inches="tight")
+    save_figure(fig, out / f"{name}.png", bbox_inches="tight")
     k = int(np.argmax(speeds))
-    summary = {"best_frequency_Hz": float(freqs[k]), "best_angular_velocity_rad_s": float(speeds[k]),
-               "natural_frequency_Hz": f_n,
-               "points": [{"frequency_Hz": float(f), **r} for f, r in zip(freqs, rows)], "pump": pump_summary(params)}
-    write_meta(out / "frequency_sweep.json", params, "frequency-sweep",
-               {"voltage_V": voltage, "duty": duty, "duration_s": duration, "rtol": rtol}, summary)
+    best = "best_frequency_Hz" if axis == "frequency" else "best_volume_mL"
+    summary = {best: float(xs[k]), "best_angular_velocity_rad_s": float(speeds[k]),
+               "natural_frequency_Hz": f_n[0] if axis == "frequency" else None,
+               "points": [{col: float(x), **r, "natural_frequency_Hz": fn} for x, r, fn in zip(xs, rows, f_n)],
+               "pump": pump_summary(params)}
+    opts = {"voltage_V": voltage, "duty": duty, "duration_s": duration, "rtol": rtol}
+    if axis == "volume":
+        opts["frequency_Hz"] = frequency
+    write_meta(out / f"{name}.json", params, name.replace("_", "-"), opts, summary)
     return summary

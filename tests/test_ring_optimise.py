@@ -160,6 +160,20 @@ def test_cli_frequency_sweep(tmp_path):
     assert main(["ring", "frequency-sweep", "--frequencies-Hz", "0", "--out", str(tmp_path / "b")]) == 2
 
 
+def test_cli_dynamic_fill_sweep(tmp_path):
+    """Mean speed against the fill: the slug's natural frequency falls as the slug lengthens (3.91 Hz at the
+    shipped 0.4 mL); an overfull ring is an input error naming the option."""
+    out = tmp_path / "dfs"
+    assert main(["ring", "dynamic-fill-sweep", "--volumes-mL", "0.4", "1.2", "3", "--duration-s", "2",
+                 "--out", str(out), "--quiet"]) == 0
+    d = json.loads((out / "dynamic_fill_sweep.json").read_text())["summary"]
+    fn = [p["natural_frequency_Hz"] for p in d["points"]]
+    assert fn[0] == pytest.approx(3.91, abs=0.01) and fn[0] > fn[1] > fn[2]
+    assert [p["volume_mL"] for p in d["points"]] == [0.4, 0.8, 1.2]
+    assert (out / "dynamic_fill_sweep.csv").read_text().startswith("volume_mL,angular_velocity_rad_s,regime")
+    assert main(["ring", "dynamic-fill-sweep", "--volumes-mL", "0.4", "3", "2", "--out", str(tmp_path / "b")]) == 2
+
+
 @pytest.mark.slow
 def test_shipped_robot_optimum_over_all_four_variables(robot, tmp_path):
     """`ehdflow ring optimise` on the shipped robot (10 s runs): its own direct sweep about the optimum finds

@@ -447,10 +447,13 @@ def add_fit_parser(sub, fmt):
 
 # ---------------------------------------------------------------- ring optimise, frequency-sweep (rom.optimise)
 
-DEFAULT_OUT.update({"optimise": "out/ring/optimise", "frequency-sweep": "out/ring/frequency-sweep"})
+DEFAULT_OUT.update({"optimise": "out/ring/optimise", "frequency-sweep": "out/ring/frequency-sweep",
+                    "dynamic-fill-sweep": "out/ring/dynamic-fill-sweep"})
 EXAMPLES.update({
     "optimise": "example: ehdflow ring optimise --volume-mL 0.4 0.4 --generations 6 --out out/ring/optimise",
     "frequency-sweep": "example: ehdflow ring frequency-sweep --frequencies-Hz 1:20:1 --out out/ring/frequency-sweep",
+    "dynamic-fill-sweep": "example: ehdflow ring dynamic-fill-sweep --volumes-mL 0.2 1.6 8 "
+                          "--out out/ring/dynamic-fill-sweep",
 })
 #: ring optimise's box options: (option, design variable, CLI unit)
 BOX_OPTIONS = (("--volume-mL", "volume_mL"), ("--duty", "duty"), ("--frequency-Hz", "frequency_Hz"),
@@ -541,4 +544,41 @@ def add_optimise_parsers(sub, fmt):
     q.add_argument("--duty", type=float, default=None, help="duty in (0, 1] (default: the robot's)")
     q.add_argument("--duration-s", type=float, default=10.0, help="simulated time of each frequency [s]")
     q.set_defaults(func=_frequency_sweep)
+
+    r = sub.add_parser("dynamic-fill-sweep", help="mean speed vs fill volume (the rolling ring, not the static lift)",
+                       epilog=EXAMPLES["dynamic-fill-sweep"], formatter_class=fmt)
+    _common(r, "dynamic-fill-sweep")
+    r.add_argument("--volumes-mL", type=float, nargs=3, default=[0.2, 1.6, 8], metavar=("FIRST", "LAST", "N"))
+    r.add_argument("--voltage-kV", type=float, default=None, help="drive amplitude [kV] (default: the robot's)")
+    r.add_argument("--frequency-Hz", type=float, default=None, help="drive frequency [Hz] (default: the robot's)")
+    r.add_argument("--duty", type=float, default=None, help="duty in (0, 1] (default: the robot's)")
+    r.add_argument("--duration-s", type=float, default=10.0, help="simulated time of each fill [s]")
+    r.set_defaults(func=_dynamic_fill_sweep)
     return p
+
+
+def _dynamic_fill_sweep(ns) -> int:
+    import numpy as np
+
+    from rom.optimise import fill_speed_sweep
+    from rom.slug import slug_geometry
+
+    p = _load(ns)
+    v0, v1, n = ns.volumes_mL
+    if not all(math.isfinite(x) and x > 0 for x in (v0, v1)) or v0 > v1:
+        raise CaseError("--volumes-mL", [v0, v1], "finite volumes 0 < FIRST <= LAST mL")
+    vols = np.linspace(v0, v1, _count("--volumes-mL N", n))
+    try:
+        slug_geometry(p.with_volume(v1 * 1e-6))
+    except CaseError as exc:
+        raise CaseError("--volumes-mL", [v0, v1], exc.allowed) from None
+    v = _arg("--voltage-kV", "drive", "voltage_kV", ns.voltage_kV) * KV if ns.voltage_kV is not None \
+        else p.drive.voltage
+    f = _arg("--frequency-Hz", "drive", "frequency_Hz", ns.frequency_Hz) if ns.frequency_Hz is not None \
+        else p.drive.frequency
+    d = _arg("--duty", "drive", "duty", ns.duty) if ns.duty is not None else p.drive.duty
+    dur = _duration("--duration-s", ns.duration_s, p)
+    _periods("--frequency-Hz", f, dur, d, p)
+    _check_table(ns, p, [v])
+    progress = _progress(ns, p, "ring dynamic-fill-sweep")
+    return _report(fill_speed_sweep(p, ns.out, vols, v, f, d, dur, progress=progress), ns)
