@@ -1,4 +1,5 @@
-"""Command line of the ring model: ``ring simulate | duty-sweep | regime-map | fill-sweep | identify``.
+"""Command line of the ring model: ``ring simulate | duty-sweep | regime-map | fill-sweep | identify | fit |
+optimise | frequency-sweep | dynamic-fill-sweep``.
 
 ``add_ring_parser(subparsers)`` plugs the ``ring`` command into the main
 ``ehdflow`` parser: ``ehdflow ring ...`` is the way into the ring model.
@@ -338,7 +339,8 @@ def add_ring_parser(subparsers):
                                  epilog="examples:\n" + "\n".join(
                                      "  " + EXAMPLES[k].removeprefix("example: ")
                                      for k in ("simulate", "duty-sweep", "regime-map", "fill-sweep", "identify",
-                                               "pump-response")),
+                                               "pump-response", "fit", "optimise", "frequency-sweep",
+                                               "dynamic-fill-sweep")),
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = ring.add_subparsers(dest="ring_command", required=True)
     fmt = argparse.RawDescriptionHelpFormatter
