@@ -427,7 +427,9 @@ def _fit(ns) -> int:
     from rom.measured import load_measured
 
     p = _load(ns)
-    data = load_measured(ns.data, "measured data")
+    from pathlib import Path
+
+    data = load_measured(ns.data, f"measured data {Path(ns.data).name}")
     v = _arg("--voltage-kV", "drive", "voltage_kV", ns.voltage_kV) * KV if ns.voltage_kV is not None else None
     f = _arg("--frequency-Hz", "drive", "frequency_Hz", ns.frequency_Hz) if ns.frequency_Hz is not None else None
     d = _arg("--duty", "drive", "duty", ns.duty) if ns.duty is not None else None
@@ -443,8 +445,6 @@ def _fit(ns) -> int:
     options = {"data": str(ns.data), "fit": list(result.names), "start": ns.start or [],
                "confidence": ns.confidence, "max_evaluations": ns.max_evaluations}
     summary = write_fit(p, data, result, ns.out, cond, options)
-    from pathlib import Path
-
     write_text_atomic(Path(ns.out) / "fitted_robot.toml",
                       fitted_case_text(read_toml(ns.params, "--params"), str(Path(ns.params).parent), result))
     return _report(summary, ns)
