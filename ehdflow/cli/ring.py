@@ -1,4 +1,5 @@
-"""Command line of the ring model: ``ring simulate | duty-sweep | regime-map | fill-sweep | identify``.
+"""Command line of the ring model: ``ring simulate | duty-sweep | regime-map | fill-sweep | identify | fit |
+optimise | frequency-sweep | dynamic-fill-sweep``.
 
 ``add_ring_parser(subparsers)`` plugs the ``ring`` command into the main
 ``ehdflow`` parser: ``ehdflow ring ...`` is the way into the ring model.
@@ -338,7 +339,8 @@ def add_ring_parser(subparsers):
                                  epilog="examples:\n" + "\n".join(
                                      "  " + EXAMPLES[k].removeprefix("example: ")
                                      for k in ("simulate", "duty-sweep", "regime-map", "fill-sweep", "identify",
-                                               "pump-response")),
+                                               "pump-response", "fit", "optimise", "frequency-sweep",
+                                               "dynamic-fill-sweep")),
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = ring.add_subparsers(dest="ring_command", required=True)
     fmt = argparse.RawDescriptionHelpFormatter
@@ -385,4 +387,236 @@ def add_ring_parser(subparsers):
     p.set_defaults(func=_fill_sweep)
     add_identify_parser(sub, fmt)
     add_pump_response_parser(sub, fmt)
+    add_fit_parser(sub, fmt)
+    add_optimise_parsers(sub, fmt)
     return ring
+
+
+# ---------------------------------------------------------------- ring fit (rom.fit)
+
+DEFAULT_OUT.update({"fit": "out/ring/fit"})
+EXAMPLES.update({
+    "fit": "example: ehdflow ring fit data/paper_ring_results.csv --fit k1 xi_m1 --out out/ring/fit",
+})
+#: the paper's stated results as a measured file (rom.measured.PAPER_RESULTS, not imported: SciPy)
+PAPER_RESULTS = shipped_root() / "data" / "paper_ring_results.csv"
+
+
+def _starts(values) -> dict:
+    """``--start NAME=VALUE`` (file units) -> {short name: SI value}."""
+    from rom.fit import FIT_PARAMETERS, parameter_name
+
+    out = {}
+    for item in values or ():
+        name, sep, text = item.partition("=")
+        try:
+            x = float(text)
+        except ValueError:
+            x = math.nan
+        if not sep or not math.isfinite(x):
+            raise CaseError("--start", item, "NAME=VALUE with a finite number (the parameter's file unit)")
+        short = parameter_name(name.strip())
+        out[short] = x * FIT_PARAMETERS[short][2]
+    return out
+
+
+def _fit(ns) -> int:
+    from ehdflow.config.files import read_toml
+    from ehdflow.io.atomic import write_text_atomic
+    from rom.fit import conditions_from, fit, fitted_case_text, write_fit
+    from rom.measured import load_measured
+
+    p = _load(ns)
+    from pathlib import Path
+
+    data = load_measured(ns.data, f"measured data {Path(ns.data).name}")
+    v = _arg("--voltage-kV", "drive", "voltage_kV", ns.voltage_kV) * KV if ns.voltage_kV is not None else None
+    f = _arg("--frequency-Hz", "drive", "frequency_Hz", ns.frequency_Hz) if ns.frequency_Hz is not None else None
+    d = _arg("--duty", "drive", "duty", ns.duty) if ns.duty is not None else None
+    dur = _duration("--steady-duration-s", ns.steady_duration_s, p)
+    _arg("--rtol", "simulation", "rtol", ns.rtol)
+    if not (isinstance(ns.max_evaluations, int) and 1 <= ns.max_evaluations <= 100_000):
+        raise CaseError("--max-evaluations", ns.max_evaluations, "an integer in [1, 100000]")
+    cond = conditions_from(p, v, f, d, steady_duration=dur, rtol=ns.rtol, atol=min(1e-10, ns.rtol * 1e-3))
+    names = ns.fit or None
+    kw = {"names": names} if names else {}
+    result = fit(p, data, cond=cond, start=_starts(ns.start), confidence=ns.confidence,
+                 max_evaluations=ns.max_evaluations, progress=_progress(ns, p, "ring fit"), **kw)
+    options = {"data": str(ns.data), "fit": list(result.names), "start": ns.start or [],
+               "confidence": ns.confidence, "max_evaluations": ns.max_evaluations}
+    summary = write_fit(p, data, result, ns.out, cond, options)
+    write_text_atomic(Path(ns.out) / "fitted_robot.toml",
+                      fitted_case_text(read_toml(ns.params, "--params"), str(Path(ns.params).parent), result))
+    return _report(summary, ns)
+
+
+def add_fit_parser(sub, fmt):
+    """``ring fit``: k1, ξ_m1, the pump response time and a pump scale by least squares (rom.fit)."""
+    p = sub.add_parser("fit", help="fit k1, xi_m1, the pump response time and scale to measurements",
+                       description="Least squares (scipy.optimize.least_squares) of the robot's rolling resistance "
+                                   "k1, viscous loss xi_m1, pump response time tau_p and a pump pressure scale "
+                                   "against a measured CSV (omega(t), mean omega per drive, distance, static lift; "
+                                   "units in the column names, rom/measured.py). Reports the estimates with "
+                                   "intervals from the Jacobian at the optimum and the misfit per data kind; "
+                                   "writes fit.json, fit.csv, fit.png and fitted_robot.toml (docs/ring_model.md).",
+                       epilog=EXAMPLES["fit"], formatter_class=fmt)
+    p.add_argument("data", nargs="?", default=str(PAPER_RESULTS), metavar="CSV",
+                   help="measured CSV (default: the paper's stated results, data/paper_ring_results.csv)")
+    _common(p, "fit")
+    p.add_argument("--fit", nargs="+", default=None, metavar="NAME",
+                   help="parameters to fit: k1, xi_m1, tau_p, pump_scale (or their case keys; default: all four, "
+                        "tau_p left out when a pump response file is read)")
+    p.add_argument("--start", action="append", metavar="NAME=VALUE",
+                   help="starting value in the parameter's file unit (xi_m1 in uN m s, tau_p in ms; default: the "
+                        "robot's), repeatable")
+    p.add_argument("--voltage-kV", type=float, default=None, help="drive of rows without voltage_kV [kV]")
+    p.add_argument("--frequency-Hz", type=float, default=None, help="drive of rows without frequency_Hz [Hz]")
+    p.add_argument("--duty", type=float, default=None, help="duty (0-1) of rows without duty_pct")
+    p.add_argument("--steady-duration-s", type=float, default=10.0,
+                   help="simulated time of a steady mean speed [s] (default: %(default)s)")
+    p.add_argument("--confidence", type=float, default=0.95, help="confidence of the intervals (default: 0.95)")
+    p.add_argument("--rtol", type=float, default=1e-6, help="integrator tolerance (default: %(default)s)")
+    p.add_argument("--max-evaluations", type=int, default=100,
+                   help="most residual evaluations of the least squares, not counting the finite-difference "
+                        "Jacobian's (default: %(default)s)")
+    p.set_defaults(func=_fit)
+    return p
+
+
+# ---------------------------------------------------------------- ring optimise, frequency-sweep (rom.optimise)
+
+DEFAULT_OUT.update({"optimise": "out/ring/optimise", "frequency-sweep": "out/ring/frequency-sweep",
+                    "dynamic-fill-sweep": "out/ring/dynamic-fill-sweep"})
+EXAMPLES.update({
+    "optimise": "example: ehdflow ring optimise --volume-mL 0.4 0.4 --generations 6 --out out/ring/optimise",
+    "frequency-sweep": "example: ehdflow ring frequency-sweep --frequencies-Hz 1:20:1 --out out/ring/frequency-sweep",
+    "dynamic-fill-sweep": "example: ehdflow ring dynamic-fill-sweep --volumes-mL 0.2 1.6 8 "
+                          "--out out/ring/dynamic-fill-sweep",
+})
+#: ring optimise's box options: (option, design variable, CLI unit)
+BOX_OPTIONS = (("--volume-mL", "volume_mL"), ("--duty", "duty"), ("--frequency-Hz", "frequency_Hz"),
+               ("--voltage-kV", "voltage_kV"))
+
+
+def _positive_int(flag: str, value, hi: int) -> int:
+    if not (isinstance(value, int) and 1 <= value <= hi):
+        raise CaseError(flag, value, f"an integer in [1, {hi}]")
+    return value
+
+
+def _optimise(ns) -> int:
+    from rom.optimise import load_power_curve, optimise_design
+
+    p = _load(ns)
+    bounds = {}
+    for flag, name in BOX_OPTIONS:
+        pair = getattr(ns, name)
+        if pair is not None:
+            if not all(isinstance(x, (int, float)) and math.isfinite(x) for x in pair):
+                raise CaseError(flag, pair, "two finite numbers LO HI")
+            bounds[name] = tuple(pair)
+    dur = _duration("--duration-s", ns.duration_s, p)
+    _arg("--rtol", "simulation", "rtol", ns.rtol)
+    power = load_power_curve(ns.power_curve, sum(p.electrodes.pairs)) if ns.power_curve else None
+    if not (math.isfinite(ns.min_breakdown_margin) and ns.min_breakdown_margin > 0):
+        raise CaseError("--min-breakdown-margin", ns.min_breakdown_margin, "a number > 0")
+    summary = optimise_design(p, ns.out, bounds, ns.goal, dur, power, ns.min_breakdown_margin, ns.seed,
+                              _positive_int("--popsize", ns.popsize, 100),
+                              _positive_int("--generations", ns.generations, 1000), not ns.no_check, ns.rtol,
+                              progress=_progress(ns, p, "ring optimise"))
+    return _report(summary, ns)
+
+
+def _frequency_sweep(ns) -> int:
+    from rom.optimise import frequency_sweep
+
+    p = _load(ns)
+    freqs = list(parse_values("--frequencies-Hz", ns.frequencies_Hz, "Hz"))
+    if len(freqs) > MAX_POINTS:
+        raise CaseError("--frequencies-Hz", len(freqs), f"at most {MAX_POINTS} frequencies")
+    for f in freqs:
+        _arg("--frequencies-Hz", "drive", "frequency_Hz", f)
+    v = _arg("--voltage-kV", "drive", "voltage_kV", ns.voltage_kV) * KV if ns.voltage_kV is not None \
+        else p.drive.voltage
+    d = _arg("--duty", "drive", "duty", ns.duty) if ns.duty is not None else p.drive.duty
+    dur = _duration("--duration-s", ns.duration_s, p)
+    _periods("--frequencies-Hz", max(freqs), dur, d, p)
+    _check_table(ns, p, [v])
+    return _report(frequency_sweep(p, ns.out, freqs, v, d, dur, progress=_progress(ns, p, "ring frequency-sweep")),
+                   ns)
+
+
+def add_optimise_parsers(sub, fmt):
+    """``ring optimise`` (alias ``optimize``) and ``ring frequency-sweep`` (rom.optimise)."""
+    p = sub.add_parser("optimise", aliases=["optimize"], help="best fill, duty, frequency and voltage for speed",
+                       description="Maximises the steady mean speed (or the speed per watt, P = V I(V) D from "
+                                   "--power-curve) over fill volume, duty, drive frequency and voltage within the "
+                                   "drive circuit's limits (drive.max_frequency_Hz, drive.max_frequency_voltage_kV), "
+                                   "the pump curve's range and, with a power curve carrying breakdown_margin, the "
+                                   "breakdown margin: differential evolution (seeded), then a bounded Nelder-Mead "
+                                   "polish, then a direct sweep about the optimum as a check (docs/ring_model.md). "
+                                   "LO = HI fixes a variable.",
+                       epilog=EXAMPLES["optimise"], formatter_class=fmt)
+    _common(p, "optimise")
+    p.add_argument("--goal", default="speed", choices=("speed", "speed_per_watt"), help="what to maximise")
+    for flag, name in BOX_OPTIONS:
+        p.add_argument(flag, dest=name, type=float, nargs=2, default=None, metavar=("LO", "HI"),
+                       help=f"search range of {name} (default: rom.optimise.DEFAULT_BOUNDS, cut to the limits)")
+    p.add_argument("--duration-s", type=float, default=10.0, help="simulated time of each design [s]")
+    p.add_argument("--power-curve", default=None, metavar="CSV",
+                   help="pump_curve.csv with voltage_kV and current_uA or current_per_pair_uA (and breakdown_margin)")
+    p.add_argument("--min-breakdown-margin", type=float, default=1.2,
+                   help="required breakdown margin with --power-curve (default: %(default)s)")
+    p.add_argument("--seed", type=int, default=1, help="seed of the differential evolution")
+    p.add_argument("--popsize", type=int, default=6, help="population per free variable (default: %(default)s)")
+    p.add_argument("--generations", type=int, default=12, help="most generations (default: %(default)s)")
+    p.add_argument("--rtol", type=float, default=1e-6, help="integrator tolerance (default: %(default)s)")
+    p.add_argument("--no-check", action="store_true", help="skip the direct sweep about the optimum")
+    p.set_defaults(func=_optimise)
+
+    q = sub.add_parser("frequency-sweep", help="mean speed vs drive frequency, beside the slug's resonance",
+                       epilog=EXAMPLES["frequency-sweep"], formatter_class=fmt)
+    _common(q, "frequency-sweep")
+    add_values_option(q, "--frequencies-Hz", "Hz", "drive frequencies", default=["1:20:1"])
+    q.add_argument("--voltage-kV", type=float, default=None, help="drive amplitude [kV] (default: the robot's)")
+    q.add_argument("--duty", type=float, default=None, help="duty in (0, 1] (default: the robot's)")
+    q.add_argument("--duration-s", type=float, default=10.0, help="simulated time of each frequency [s]")
+    q.set_defaults(func=_frequency_sweep)
+
+    r = sub.add_parser("dynamic-fill-sweep", help="mean speed vs fill volume (the rolling ring, not the static lift)",
+                       epilog=EXAMPLES["dynamic-fill-sweep"], formatter_class=fmt)
+    _common(r, "dynamic-fill-sweep")
+    r.add_argument("--volumes-mL", type=float, nargs=3, default=[0.2, 1.6, 8], metavar=("FIRST", "LAST", "N"))
+    r.add_argument("--voltage-kV", type=float, default=None, help="drive amplitude [kV] (default: the robot's)")
+    r.add_argument("--frequency-Hz", type=float, default=None, help="drive frequency [Hz] (default: the robot's)")
+    r.add_argument("--duty", type=float, default=None, help="duty in (0, 1] (default: the robot's)")
+    r.add_argument("--duration-s", type=float, default=10.0, help="simulated time of each fill [s]")
+    r.set_defaults(func=_dynamic_fill_sweep)
+    return p
+
+
+def _dynamic_fill_sweep(ns) -> int:
+    import numpy as np
+
+    from rom.optimise import fill_speed_sweep
+    from rom.slug import slug_geometry
+
+    p = _load(ns)
+    v0, v1, n = ns.volumes_mL
+    if not all(math.isfinite(x) and x > 0 for x in (v0, v1)) or v0 > v1:
+        raise CaseError("--volumes-mL", [v0, v1], "finite volumes 0 < FIRST <= LAST mL")
+    vols = np.linspace(v0, v1, _count("--volumes-mL N", n))
+    try:
+        slug_geometry(p.with_volume(v1 * 1e-6))
+    except CaseError as exc:
+        raise CaseError("--volumes-mL", [v0, v1], exc.allowed) from None
+    v = _arg("--voltage-kV", "drive", "voltage_kV", ns.voltage_kV) * KV if ns.voltage_kV is not None \
+        else p.drive.voltage
+    f = _arg("--frequency-Hz", "drive", "frequency_Hz", ns.frequency_Hz) if ns.frequency_Hz is not None \
+        else p.drive.frequency
+    d = _arg("--duty", "drive", "duty", ns.duty) if ns.duty is not None else p.drive.duty
+    dur = _duration("--duration-s", ns.duration_s, p)
+    _periods("--frequency-Hz", f, dur, d, p)
+    _check_table(ns, p, [v])
+    progress = _progress(ns, p, "ring dynamic-fill-sweep")
+    return _report(fill_speed_sweep(p, ns.out, vols, v, f, d, dur, progress=progress), ns)
