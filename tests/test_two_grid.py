@@ -50,3 +50,29 @@ def test_two_grid_coupling_on_one_grid_is_the_monolithic_solve():
     assert solve.characteristic.free_flow_rate == pytest.approx(free.flow_rate, rel=1e-4)
     # and the two-way states differ from the one-way start by far more than that (the test can fail)
     assert abs(solve.one_way[0] / blocked.pressure_rise - 1) > 0.1
+
+
+def test_restricted_coulomb_force_of_a_real_charge_keeps_the_net_force():
+    """The 1 kV injected charge on the charge grid (coarse pump, charge_refine = 1: 202 × 38) restricted to the
+    flow grid (101 × 19): the net x force per pair is the charge grid's to round-off, and the restricted
+    field is not the flow grid's own Coulomb force (so the charge grid matters)."""
+    import numpy as np
+
+    from ehdflow.coupled.forces import face_coulomb_force
+    from ehdflow.coupled.two_grid import net_force, restricted_force, two_grid_problems
+    from ehdflow.electric.registry import get_model
+
+    case = _case(["flow.coupling=two_grid", "grid.charge_refine=1"])
+    problems = two_grid_problems(case)
+    fg, cg = problems.flow.grid, problems.charge.grid
+    assert cg.shape == (2 * fg.nx, 2 * fg.ny)
+    model = get_model(case.electric.model)
+    electric = model.solve(problems.charge, case, 1000.0)
+    fx, _ = restricted_force(problems, electric)
+    n = fg.nx
+    restricted_net = float(np.sum(fx[:n] * np.asarray(fg.dxf)[:n, None] * np.diff(fg.yf)[None, :]))
+    assert restricted_net / problems.flow.pairs_per_cell == pytest.approx(net_force(problems.charge, electric),
+                                                                          rel=1e-12)
+    coarse = model.solve(problems.flow, case, 1000.0)
+    own, _ = face_coulomb_force(fg, coarse.phi, coarse.charge)
+    assert np.max(np.abs(own - fx)) > 1e-3 * np.max(np.abs(own))
