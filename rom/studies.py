@@ -78,7 +78,7 @@ def _run(params, voltage, frequency, duty, duration, model=None):
     s = params.simulation
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PumpFlowWarning)
-        return simulate(model, voltage, frequency, duty, duration, rtol=s.rtol, atol=s.atol,
+        return simulate(model, voltage, frequency, duty, duration, rtol=s.rtol, atol=s.atol, method="auto",
                         output_rate=s.output_rate, drive=params.with_drive(
                             voltage=voltage, frequency=frequency, duty=duty).drive)
 
