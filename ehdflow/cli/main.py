@@ -68,7 +68,7 @@ def _cmd_reference(args) -> int:
 
 #: the defaults of ``reproduce --identify-samples``, full and --quick (= ehdflow.jobs.reproduce.IDENTIFY_SAMPLES and
 #: QUICK_IDENTIFY_SAMPLES, kept here so the parser does not import the job; tests/test_reproduce_claims.py checks)
-REPRODUCE_IDENTIFY_SAMPLES = (16, 4)
+REPRODUCE_IDENTIFY_SAMPLES = (16, 2)
 
 
 def _identify_samples(text: str) -> int:
@@ -84,9 +84,10 @@ def _identify_samples(text: str) -> int:
 def _cmd_reproduce(args) -> int:
     from ehdflow.jobs.reproduce import reproduce
 
-    reproduce(args.out, quick=args.quick, workers=args.workers, log=say(args), progress=not args.quiet,
-              identify_samples=args.identify_samples)
-    return 0
+    s = reproduce(args.out, quick=args.quick, workers=args.workers, log=say(args), progress=not args.quiet,
+                  identify_samples=args.identify_samples)
+    check = (s.get("quick") or {}).get("coupled_check")
+    return 1 if check is not None and not check["passed"] else 0   # a failed smoke test is a failed command
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -111,7 +112,7 @@ def build_parser() -> argparse.ArgumentParser:
                               "  ehdflow reproduce --out out/paper",
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     q.add_argument("--out", required=True, help="output directory")
-    q.add_argument("--quick", action="store_true", help="coarse sweep and short simulations (< 2 min)")
+    q.add_argument("--quick", action="store_true", help="a smoke test of the whole chain (about 3 min on two cores; docs/reproduce.md), not results")
     q.add_argument("--workers", type=workers_count, default=None,
                    help="local worker processes for the pump curves and the claims search")
     q.add_argument("--identify-samples", type=_identify_samples, default=None, metavar="N",

@@ -56,9 +56,22 @@ def _warn(message: str) -> None:
     print(f"WARNING: {message}", file=sys.stderr)
 
 
-#: ``--quick``: four voltages on a coarse grid (a smoke run of the whole chain, not converged numbers)
-QUICK = ["pump.voltage_min_kV=1", "pump.voltage_max_kV=10", "pump.voltage_step_kV=3",
-         "grid.h_min_mm=0.03", "grid.h_max_mm=0.2"]
+#: ``--quick``: a smoke run of the whole chain in minutes, not results. The gap family's curves are one-way
+#: coupled Stokes flow (the labelled approximation: seconds a curve, every row flagged outside its validity) on a
+#: coarse grid at 1, 3, ..., 11 kV with three states a voltage; the two-way coupled model of the shipped cases is
+#: checked at one operating point instead (``QUICK_COUPLED``)
+QUICK = ["pump.voltage_min_kV=1", "pump.voltage_max_kV=11", "pump.voltage_step_kV=2",
+         "grid.h_min_mm=0.03", "grid.h_max_mm=0.2", "pump.characteristic_points=3",
+         'flow.coupling="one_way"', "flow.inertia=false"]
+#: ``--quick``: the two-way coupled, Navier-Stokes model of the shipped cases at one operating point of the paper's
+#: pump (1.2 mm, 1 kV) on the coarse grid (h_min 0.05 / h_max 0.4 mm), three states
+QUICK_COUPLED_CASE = "cases/gap_family/gap1.2.toml"
+QUICK_COUPLED = ["pump.voltage_min_kV=1", "pump.voltage_max_kV=1", "grid.h_min_mm=0.05", "grid.h_max_mm=0.4",
+                 "pump.characteristic_points=3"]
+#: the stored values that point must give, per pair (docs/coupled.md, "Branch selection: switching on": the
+#: coarse-grid 1 kV rows, also pinned by tests/test_switch_on.py), and the relative tolerance of the check
+QUICK_COUPLED_REFERENCE = {"pressure_per_pair_Pa": 6.7669, "flow_rate_per_pair_mL_min": 5.1913}
+QUICK_COUPLED_RTOL = 1e-3
 
 
 #: the stated load the pump curves are computed on and calibrated at (the paper's test loop, ASSUMED there)
@@ -69,7 +82,7 @@ IDENTIFY_SPEC = "cases/ring/identify_paper.toml"
 #: sample is 7 ring simulations of 6 s (about 1 s with a strong pump, about 35 s on one loaded core with a weak
 #: flow-limited one: a ring that barely moves makes the ODE stiff)
 IDENTIFY_SAMPLES = 16
-QUICK_IDENTIFY_SAMPLES = 4
+QUICK_IDENTIFY_SAMPLES = 2
 #: where each claim is stated in the paper
 CLAIM_SOURCES = {"peak": "Fig. 9a", "sway": "Fig. 9b", "steady": "Fig. 9c", "response": "Fig. 9c",
                  "continuous": "video S3", "fill": "Fig. 7"}
@@ -98,11 +111,51 @@ def _pump_curves(out: Path, quick: bool, workers, log, progress: bool):
 
     ov = _overrides(quick)
     paths = sorted(glob.glob(str(shipped("cases/gap_family") / "*.toml")))
-    log(f"[1/5] pump curves of {len(paths)} gaps ({'quick' if quick else 'full'} sweep)")
+    kind = "quick: one-way coupled Stokes flow, coarse grid" if quick else "full sweep"
+    log(f"[1/5] pump curves of {len(paths)} gaps ({kind})")
     tasks, res, _ = pump_curves(paths, out / "pump_curves", ov, workers=workers, progress=progress)
     if not res.ok:
         raise EhdflowError("pump curves failed: " + "; ".join(failure_text(f) for f in res.failures.values()))
     return {t.label: Path(res.results[t.key]["out"]) for t in tasks}
+
+
+def coupled_check_result(point: dict) -> dict:
+    """The ``--quick`` check of one two-way coupled pump point (a ``points`` entry of its pump_curve.json): the
+    computed and stored per-pair values (``QUICK_COUPLED_REFERENCE``), their relative differences, and
+    ``passed`` when each is within ``QUICK_COUPLED_RTOL``, every state is steady and stable, the efficiency lies in
+    (0, 1) and the energy identity closes (residual below 1e-6)."""
+    values = {k: float(point[k]) for k in QUICK_COUPLED_REFERENCE}
+    diff = {k: (values[k] - ref) / ref for k, ref in QUICK_COUPLED_REFERENCE.items()}
+    eff, res = point.get("efficiency"), point.get("energy_identity_residual")
+    checks = {"values_within_tolerance": all(abs(d) <= QUICK_COUPLED_RTOL for d in diff.values()),
+              "steady_stable": point.get("flow_state") == "steady_stable",
+              "efficiency_in_0_1": isinstance(eff, (int, float)) and 0.0 < eff < 1.0,
+              "energy_identity_closes": isinstance(res, (int, float)) and abs(res) < 1e-6}
+    return {"case": QUICK_COUPLED_CASE, "overrides": list(QUICK_COUPLED), "voltage_kV": float(point["voltage_kV"]),
+            "computed": values, "reference": dict(QUICK_COUPLED_REFERENCE),
+            "relative_difference": diff, "rtol": QUICK_COUPLED_RTOL, "flow_state": point.get("flow_state"),
+            "efficiency": eff, "energy_identity_residual": res, "checks": checks, "passed": all(checks.values())}
+
+
+def _coupled_check(out: Path, workers, log, progress: bool) -> dict:
+    """``--quick``: the two-way coupled point ``QUICK_COUPLED`` computed and checked (``coupled_check_result``)."""
+    from ehdflow.errors import EhdflowError
+    from ehdflow.jobs.pump_curve import pump_curves
+    from ehdflow.sweep import failure_text
+
+    log("      quick check: the two-way coupled model at 1 kV on the coarse grid (1.2 mm gap)")
+    tasks, res, _ = pump_curves([str(shipped(QUICK_COUPLED_CASE))], out / "coupled_check", list(QUICK_COUPLED),
+                                workers=workers, progress=progress)
+    if not res.ok:
+        raise EhdflowError("quick check of the coupled model failed: "
+                           + "; ".join(failure_text(f) for f in res.failures.values()))
+    d = Path(res.results[tasks[0].key]["out"])
+    check = coupled_check_result(json.loads((d / "pump_curve.json").read_text(encoding="utf-8"))["points"][0])
+    check["folder"] = str(d)
+    if not check["passed"]:
+        failed = ", ".join(k for k, ok in check["checks"].items() if not ok)
+        _warn(f"quick check of the two-way coupled model FAILED ({failed}): {d / 'pump_curve.json'}")
+    return check
 
 
 def _read_curve(d: Path) -> dict:
@@ -390,11 +443,42 @@ def _validity(curves: dict) -> list[str]:
     return lines
 
 
-def _markdown(rows, figures, meta, warnings=(), claims=()) -> str:
-    lines = ["# ehdflow reproduction of the seed paper", "",
-             f"ehdflow {meta['version']}, {meta['mode']} run, {meta['wall_time_s']:.0f} s. "
-             "Corrections to the paper: docs/theory.md and docs/reference.md §2.", "",
-             "| quantity | paper | ehdflow | difference | unit | comment |", "|---|---|---|---|---|---|"]
+#: the first paragraph of a ``--quick`` report
+QUICK_NOTICE = ("**Quick run (`--quick`): a smoke test of the whole chain, not results.** The gap family's pump "
+                "curves are one-way coupled Stokes flow on a coarse grid (1-11 kV in 2 kV steps, three states a "
+                "voltage), an approximation outside its validity on this pump (every row is flagged), so the "
+                "calibration factors, the breakdown pressures and the ring numbers below only show that the "
+                "commands compose. The two-way coupled model itself is checked at one operating point against "
+                "stored values (below). For results run `ehdflow reproduce` without `--quick` "
+                "(docs/reproduce.md).")
+
+
+def quick_check_markdown(check: dict) -> list:
+    """The report's section on the ``--quick`` check of the two-way coupled model."""
+    word = "passed" if check["passed"] else "FAILED"
+    lines = ["", f"## Quick check of the two-way coupled model: {word}", "",
+             f"`{check['case']}` with {', '.join(check['overrides'])}: the shipped model (two-way coupled, "
+             f"Navier-Stokes) at {check['voltage_kV']:g} kV, per pair, against the values stored in "
+             f"docs/coupled.md (relative tolerance {check['rtol']:g}). Folder: `coupled_check/`.", "",
+             "| quantity | computed | stored | difference |", "|---|---|---|---|"]
+    for k, v in check["computed"].items():
+        lines.append(f"| {k} | {v:.6g} | {check['reference'][k]:.6g} | {100 * check['relative_difference'][k]:+.3f} % |")
+    lines += ["", "Checks: " + ", ".join(f"{k.replace('_', ' ')} {'yes' if ok else 'NO'}"
+                                        for k, ok in check["checks"].items())
+              + f" (flow state {check['flow_state']}, efficiency {_fmt(check['efficiency'])}, "
+                f"energy residual {_fmt(check['energy_identity_residual'])})."]
+    return lines
+
+
+def _markdown(rows, figures, meta, warnings=(), claims=(), quick_check=None) -> str:
+    lines = ["# ehdflow reproduction of the seed paper" + (" (quick smoke run)" if meta["mode"] == "quick" else ""),
+             "", f"ehdflow {meta['version']}, {meta['mode']} run, {meta['wall_time_s']:.0f} s. "
+             "Corrections to the paper: docs/theory.md and docs/reference.md §2.", ""]
+    if meta["mode"] == "quick":
+        lines += [QUICK_NOTICE, ""]
+    if quick_check is not None:   # the quick run's one check of the coupled model comes first
+        lines += quick_check_markdown(quick_check)[1:] + ["", "## Paper and ehdflow", ""]
+    lines += ["| quantity | paper | ehdflow | difference | unit | comment |", "|---|---|---|---|---|---|"]
     for r in rows:
         d = r["difference"]
         ds = "—" if d is None else (f"{100 * d:+.1f} %" if r["difference_kind"] == "relative" else f"{d:+.4g}")
@@ -429,9 +513,30 @@ def reproduce(out_dir, quick: bool = False, workers=None, log=print, progress: b
         return step_progress(label, progress)
 
     t0 = time.perf_counter()
+    stages, mark = {}, [t0]
+
+    def lap(name):   # wall time of each stage, in report.json (stage_wall_time_s)
+        now = time.perf_counter()
+        stages[name], mark[0] = now - mark[0], now
+
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    curves = _pump_curves(out, quick, workers, log, progress)
+    check = None
+    if quick and workers != 0:
+        # the coupled check (one worker process, no progress lines) runs beside the gap family's sweep
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(1, thread_name_prefix="ehdflow-quick-check") as pool:
+            pending = pool.submit(_coupled_check, out, 1, log, False)
+            curves = _pump_curves(out, quick, workers, log, progress)
+            check = pending.result()
+        lap("pump_curves_and_quick_coupled_check")
+    else:
+        curves = _pump_curves(out, quick, workers, log, progress)
+        lap("pump_curves")
+        if quick:
+            check = _coupled_check(out, workers, log, progress)
+            lap("quick_coupled_check")
     if identify_samples is None:
         identify_samples = QUICK_IDENTIFY_SAMPLES if quick else IDENTIFY_SAMPLES
     if not (isinstance(identify_samples, int) and 0 <= identify_samples <= 100000):
@@ -440,13 +545,17 @@ def reproduce(out_dir, quick: bool = False, workers=None, log=print, progress: b
         raise CaseError("identify_samples", identify_samples, "an integer in [0, 100000]")
     calib = _calibrate(out, curves["gap1.2"], log)
     cal = calib.cal
+    lap("calibration")
     study, model = _breakdown(out, curves, quick, log, step("  breakdown peak fields"))
+    lap("breakdown")
     from rom.pump import recalibrated  # the ring reads pairs, range and Δp–Q from the calibrated pump curve
 
     ring_pump = recalibrated(curves["gap1.2"], cal.Cp.value, cal.Cq.value, out / "ring_pump")
     ring = _ring(out, ring_pump, quick, log, step)
+    lap("ring")
     rows = _table(calib, study, model, ring)
     spec, nominal, ident = _identify(out, ring_pump, identify_samples, workers, log, progress)
+    lap("claims")
     claim_rows = claims_table(spec.claims, nominal, ident)
     figures = [("Pump curves of the gap family", "pump_curves/pump_curves_combined.png"),
                ("Pump curve of the paper's pump (1.2 mm)", "pump_curves/gap1.2/pump_curve.png"),
@@ -455,7 +564,8 @@ def reproduce(out_dir, quick: bool = False, workers=None, log=print, progress: b
                 for p in sorted((out / "breakdown").glob("*.png"))]
     figures += [(f"Ring model: {p.stem.replace('_', ' ')}", f"ring/{p.name}")
                 for p in sorted((out / "ring").glob("*.png"))]
-    meta = {"version": __version__, "mode": "quick" if quick else "full", "wall_time_s": time.perf_counter() - t0}
+    meta = {"version": __version__, "mode": "quick" if quick else "full", "wall_time_s": time.perf_counter() - t0,
+            "stage_wall_time_s": stages}
     warnings = _validity(curves)
     kinds = set()
     for w in warnings:  # the console gets each kind once; the report lists every curve
@@ -464,8 +574,8 @@ def reproduce(out_dir, quick: bool = False, workers=None, log=print, progress: b
             kinds.add(kind)
             _warn(w)
     md = _markdown(rows, figures, meta, warnings,
-                   claims=_claims_markdown(claim_rows, ident, nominal, identify_samples))
-    write_report(out, md, "ehdflow reproduction of the seed paper")
+                   claims=_claims_markdown(claim_rows, ident, nominal, identify_samples), quick_check=check)
+    write_report(out, md, "ehdflow reproduction of the seed paper" + (" (quick smoke run)" if quick else ""))
     summary = {**meta, "rows": rows, "claims": claim_rows,
                "identify": None if ident is None else {k: ident[k] for k in (
                    "samples", "valid_samples", "invalid_samples", "feasible_fraction", "feasible_count",
@@ -475,7 +585,9 @@ def reproduce(out_dir, quick: bool = False, workers=None, log=print, progress: b
                "calibration": calib.as_dict(),
                "fits_after_calibration": {"pressure_Pa": calib.fp.as_dict(), "flow_rate_mL_min": calib.fq.as_dict()},
                "recommendation": study.recommendation, "validity_warnings": warnings}
-    config = {"quick": quick, "overrides": _overrides(quick),
+    if quick:
+        summary["quick"] = {"notice": QUICK_NOTICE, "coupled_check": check}
+    config = {"quick": quick, "overrides": _overrides(quick), "quick_coupled_overrides": QUICK_COUPLED if quick else None,
               "cases": {label: load_case(shipped("cases/gap_family") / f"{label}.toml", _overrides(quick)).to_dict()
                         for label in curves},
               "measured": str(shipped("data/paper_eq8_eq9.csv")), "breakdown": study.input_hash,
