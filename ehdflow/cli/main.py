@@ -112,7 +112,8 @@ def build_parser() -> argparse.ArgumentParser:
                               "  ehdflow reproduce --out out/paper",
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     q.add_argument("--out", required=True, help="output directory")
-    q.add_argument("--quick", action="store_true", help="a smoke test of the whole chain (about 3 min on two cores; docs/reproduce.md), not results")
+    q.add_argument("--quick", action="store_true",
+                   help="a smoke test of the whole chain (under 3 min on two cores; docs/reproduce.md), not results")
     q.add_argument("--workers", type=workers_count, default=None,
                    help="local worker processes for the pump curves and the claims search")
     q.add_argument("--identify-samples", type=_identify_samples, default=None, metavar="N",

@@ -462,7 +462,8 @@ def quick_check_markdown(check: dict) -> list:
              f"docs/coupled.md (relative tolerance {check['rtol']:g}). Folder: `coupled_check/`.", "",
              "| quantity | computed | stored | difference |", "|---|---|---|---|"]
     for k, v in check["computed"].items():
-        lines.append(f"| {k} | {v:.6g} | {check['reference'][k]:.6g} | {100 * check['relative_difference'][k]:+.3f} % |")
+        diff = 100 * check["relative_difference"][k]
+        lines.append(f"| {k} | {v:.6g} | {check['reference'][k]:.6g} | {diff:+.3f} % |")
     lines += ["", "Checks: " + ", ".join(f"{k.replace('_', ' ')} {'yes' if ok else 'NO'}"
                                         for k, ok in check["checks"].items())
               + f" (flow state {check['flow_state']}, efficiency {_fmt(check['efficiency'])}, "
@@ -587,7 +588,8 @@ def reproduce(out_dir, quick: bool = False, workers=None, log=print, progress: b
                "recommendation": study.recommendation, "validity_warnings": warnings}
     if quick:
         summary["quick"] = {"notice": QUICK_NOTICE, "coupled_check": check}
-    config = {"quick": quick, "overrides": _overrides(quick), "quick_coupled_overrides": QUICK_COUPLED if quick else None,
+    config = {"quick": quick, "overrides": _overrides(quick),
+              "quick_coupled_overrides": QUICK_COUPLED if quick else None,
               "cases": {label: load_case(shipped("cases/gap_family") / f"{label}.toml", _overrides(quick)).to_dict()
                         for label in curves},
               "measured": str(shipped("data/paper_eq8_eq9.csv")), "breakdown": study.input_hash,
