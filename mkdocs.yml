@@ -44,6 +44,7 @@ nav:
   - Charge transport schemes: charge_transport.md
   - Flow: flow.md
   - "Coupled solve: Newton, stability, time averages": coupled.md
+  - "Changelog of the coupled solve": changelog.md
   - "Grid convergence of the coupled pump": grid_convergence.md
   - Pump curves: pump_curves.md
   - "Pump characteristic, load, operating point": pump_characteristic.md

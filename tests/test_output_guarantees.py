@@ -195,5 +195,7 @@ def test_point_cache_keeps_solver_states_intact(tmp_path):
     found, back = pc.get_state("k", 1e3)
     assert found and back["iterations"] == 4 and back["phi"].tobytes() == state["phi"].tobytes()
     raw = pc.state_path("k").read_bytes()
-    pc.state_path("k").write_bytes(raw[:-3] + b"xyz")  # damaged: not used
-    assert pc.get_state("k", 1e3) == (False, None) and pc.get_state("missing", 1e3) == (False, None)
+    pc.state_path("k").write_bytes(raw[:-3] + b"xyz")  # damaged: not used, and said so
+    with pytest.warns(RuntimeWarning, match="refused"):
+        assert pc.get_state("k", 1e3) == (False, None)
+    assert pc.get_state("missing", 1e3) == (False, None)

@@ -289,8 +289,9 @@ def test_stored_state_of_another_key_or_voltage_or_edited_is_refused(tmp_path):
     pc.put_state("k2", {"x": np.zeros(4)}, 2000.0)
     swapped = pc.state_path("k1").read_bytes()
     pc.state_path("k2").write_bytes(swapped)                  # k1's state under k2's name
-    assert pc.get_state("k2", 2000.0) == (False, None) and pc.get_state("k2", 1000.0) == (False, None)
-    assert pc.get_state("k1", 2000.0) == (False, None)         # the right key, another voltage
+    with pytest.warns(RuntimeWarning, match="refused"):
+        assert pc.get_state("k2", 2000.0) == (False, None) and pc.get_state("k2", 1000.0) == (False, None)
+        assert pc.get_state("k1", 2000.0) == (False, None)     # the right key, another voltage
     assert pc.get_state("k1", 1000.0)[0]
     with np.load(io.BytesIO(swapped), allow_pickle=False) as z:   # an edited array under the original digest
         arrays = {n: z[n] for n in z.files}
@@ -298,7 +299,57 @@ def test_stored_state_of_another_key_or_voltage_or_edited_is_refused(tmp_path):
     buf = io.BytesIO()
     np.savez(buf, **arrays)
     pc.state_path("k1").write_bytes(buf.getvalue())
-    assert pc.get_state("k1", 1000.0) == (False, None)
+    with pytest.warns(RuntimeWarning, match="digest does not match"):
+        assert pc.get_state("k1", 1000.0) == (False, None)
+
+
+def test_a_refused_state_file_is_named_in_a_warning_with_its_reason(tmp_path):
+    import numpy as np
+
+    from ehdflow.sweep.cache import PointCache
+
+    pc = PointCache(tmp_path)
+    pc.put_state("k1", {"x": np.ones(4)}, 1000.0)
+    pc.put_state("k2", {"x": np.zeros(4)}, 2000.0)
+    pc.state_path("k2").write_bytes(pc.state_path("k1").read_bytes())      # k1's state under k2's name
+    why = r"k2\.state\.npz refused \(stored for another point: its key differs\): the point at 2 kV is recomputed"
+    with pytest.warns(RuntimeWarning, match=why):
+        assert pc.get_state("k2", 2000.0) == (False, None)
+    with pytest.warns(RuntimeWarning, match="refused \\(stored for another voltage"):
+        assert pc.get_state("k1", 2000.0) == (False, None)
+    pc.state_path("k1").write_bytes(b"not an npz")
+    with pytest.warns(RuntimeWarning, match="refused \\(unreadable"):
+        assert pc.get_state("k1", 1000.0) == (False, None)
+    assert pc.get_state("missing", 1000.0) == (False, None)                 # no file: nothing to warn about
+
+
+def test_a_resumed_curve_recomputes_the_points_whose_states_were_swapped(tmp_path, monkeypatch):
+    """Two voltages' stored states exchanged on disk: the resumed curve refuses both (with a warning each) and
+    recomputes those points instead of continuing from another point's state; its rows equal the first run's."""
+    import ehdflow.pump.curve as curve
+    from ehdflow.config.case import load_case
+    from ehdflow.pump.curve import point_inputs_hash
+    from ehdflow.sweep.cache import PointCache
+    from ehdflow.sweep.task import task_key
+
+    case = load_case(ROOT / "cases" / "paper_pump_curve.toml",
+                     ["pump.voltage_max_kV=2", "flow.coupling='one_way'", "flow.inertia=false",
+                      "grid.h_min_mm=0.05", "grid.h_max_mm=0.2"])
+    first = curve.compute_levels(case, [0], tmp_path)[0]
+    pc, base = PointCache(tmp_path), point_inputs_hash(case)
+    k1, k2 = (task_key(base, "pump-point", 0, v) for v in (1000.0, 2000.0))
+    a, b = pc.state_path(k1).read_bytes(), pc.state_path(k2).read_bytes()
+    pc.state_path(k1).write_bytes(b)
+    pc.state_path(k2).write_bytes(a)
+    calls = []
+    real = curve.pair_pump_point
+    monkeypatch.setattr(curve, "pair_pump_point", lambda *args, **kw: calls.append(args[2]) or real(*args, **kw))
+    with pytest.warns(RuntimeWarning, match="refused") as seen:
+        again = curve.compute_levels(case, [0], tmp_path)[0]
+    assert calls == [1000.0, 2000.0] and len([w for w in seen if "refused" in str(w.message)]) == 2
+    strip = [{k: v for k, v in r.items() if k != "wall_time_s"} for r in first]
+    assert [{k: v for k, v in r.items() if k != "wall_time_s"} for r in again] == strip
+    assert pc.get_state(k1, 1000.0)[0] and pc.get_state(k2, 2000.0)[0]      # stored again, each its own
 
 
 def test_coupled_pair_state_survives_the_store(tmp_path):

@@ -196,12 +196,21 @@ class PointCache:
 
     def get_state(self, key: str, voltage: float):
         """``(True, state)`` stored by ``put_state`` for this ``key`` and ``voltage`` if present and intact,
-        else ``(False, None)`` (missing, damaged, edited, or stored for another key or voltage: recompute)."""
+        else ``(False, None)`` (missing, damaged, edited, or stored for another key or voltage: recompute). A
+        state file that is present but refused is named in a ``RuntimeWarning`` with the reason."""
+        import warnings
+
+        path = self.state_path(key)
         try:
-            raw = self.state_path(key).read_bytes()
+            raw = path.read_bytes()
         except OSError:
             return False, None
-        return state_from_npz_bytes(raw, key, voltage)
+        state, why = _read_state(raw, key, voltage)
+        if why is not None:
+            warnings.warn(f"stored solver state {path} refused ({why}): the point at {float(voltage) / 1e3:g} kV "
+                          "is recomputed", RuntimeWarning, stacklevel=2)
+            return False, None
+        return True, state
 
 
 #: the format tag inside every stored state's digest
@@ -287,9 +296,9 @@ def state_npz_bytes(state, key: str, voltage: float) -> bytes:
     return buf.getvalue()
 
 
-def state_from_npz_bytes(raw: bytes, key: str, voltage: float):
-    """``(True, state)`` from ``state_npz_bytes`` output if it was stored for ``key`` and ``voltage`` and its
-    digest matches, else ``(False, None)``. Read without pickle (``allow_pickle=False``)."""
+def _read_state(raw: bytes, key: str, voltage: float):
+    """``(state, None)`` from ``state_npz_bytes`` output stored for ``key`` and ``voltage`` with a matching digest,
+    else ``(None, why)``. Read without pickle (``allow_pickle=False``)."""
     import io
 
     import numpy as np
@@ -297,13 +306,23 @@ def state_from_npz_bytes(raw: bytes, key: str, voltage: float):
     try:
         with np.load(io.BytesIO(raw), allow_pickle=False) as z:
             meta = json.loads(bytes(z["meta"]).decode("utf-8"))
-            if meta.get("format") != STATE_FORMAT or meta.get("key") != str(key) \
-                    or meta.get("voltage_V") != float(voltage).hex():
-                return False, None
+            if meta.get("format") != STATE_FORMAT:
+                return None, f"format {meta.get('format')!r}, not {STATE_FORMAT!r}"
+            if meta.get("key") != str(key):
+                return None, "stored for another point: its key differs"
+            if meta.get("voltage_V") != float(voltage).hex():
+                return None, "stored for another voltage"
             names = [n for n in z.files if n != "meta"]
             arrays = [z[f"a{i}"] for i in range(len(names))]
         if _state_digest(key, voltage, meta["structure"], arrays) != meta.get("digest"):
-            return False, None
-        return True, _decode(json.loads(meta["structure"]), arrays)
-    except Exception:  # noqa: BLE001 - truncated, not an npz, edited: recompute
-        return False, None
+            return None, "its digest does not match its content: edited or damaged"
+        return _decode(json.loads(meta["structure"]), arrays), None
+    except Exception as exc:  # noqa: BLE001 - truncated, not an npz, a pickled object, edited: recompute
+        return None, f"unreadable: {type(exc).__name__}"
+
+
+def state_from_npz_bytes(raw: bytes, key: str, voltage: float):
+    """``(True, state)`` from ``state_npz_bytes`` output if it was stored for ``key`` and ``voltage`` and its
+    digest matches, else ``(False, None)``. Read without pickle (``allow_pickle=False``)."""
+    state, why = _read_state(raw, key, voltage)
+    return (True, state) if why is None else (False, None)
