@@ -504,3 +504,73 @@ def test_sweep_worker_shows_a_warning_as_one_line(tmp_path, capsys):
         warnings.simplefilter("always")
         assert execute(_warning_worker, {}, str(tmp_path), "k", mark=True)["status"] == "ok"
     assert capsys.readouterr().err == "WARNING: a worker's warning (a test warning)\n"
+
+
+# ---- a disk that fills while a file is written: the message names the file ----
+
+def _fail_writes_under(monkeypatch, folder: str):
+    """``os.fsync`` fails with ENOSPC and no file name (as a full disk fails) for files written under ``folder``."""
+    import errno
+    import os
+
+    import ehdflow.io.atomic as atomic
+
+    real_fsync, real_mkstemp = os.fsync, atomic.tempfile.mkstemp
+    full: set = set()
+
+    def mkstemp(*args, **kw):
+        fd, name = real_mkstemp(*args, **kw)
+        (full.add if folder in str(name) else full.discard)(fd)   # a descriptor number is reused once closed
+        return fd, name
+
+    def fsync(fd):
+        if fd in full:
+            full.discard(fd)
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real_fsync(fd)
+
+    monkeypatch.setattr(atomic.tempfile, "mkstemp", mkstemp)
+    monkeypatch.setattr(atomic.os, "fsync", fsync)
+
+
+def test_a_full_disk_while_writing_names_the_file(tmp_path, monkeypatch):
+    import errno
+
+    from ehdflow.io.atomic import write_bytes_atomic, write_json_atomic, write_text_atomic
+
+    _fail_writes_under(monkeypatch, str(tmp_path / "full"))
+    for write, target, data in ((write_text_atomic, "a.csv", "x"), (write_json_atomic, "b.json", {"x": 1})):
+        with pytest.raises(OSError) as exc:
+            write(tmp_path / "full" / target, data)
+        assert exc.value.errno == errno.ENOSPC and exc.value.filename == str(tmp_path / "full" / target)
+        assert str(tmp_path / "full" / target) in str(exc.value)
+    assert write_text_atomic(tmp_path / "ok" / "c.csv", "y").read_text() == "y"          # elsewhere: written
+    assert not [p for p in (tmp_path / "full").iterdir()]                                 # no temporary left
+    import os
+
+    real_replace = os.replace
+
+    def replace(src, dst):   # the rename fails too (and, like a write, names no file)
+        if str(tmp_path / "full") in str(dst):
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real_replace(src, dst)
+
+    monkeypatch.setattr("ehdflow.io.atomic.os.replace", replace)
+    with pytest.raises(OSError, match="No space left on device: .*full/d.png"):
+        write_bytes_atomic(tmp_path / "full" / "d.png", b"\x89PNG")
+
+
+def test_pump_curve_on_a_disk_that_fills_names_the_file_it_could_not_write(tmp_path, monkeypatch, capsys):
+    """The second of two curves cannot write its files: exit 1, and the one line on it names a file of its
+    folder (it used to say only "OSError: [Errno 28] No space left on device")."""
+    from ehdflow.cli.main import main
+    from ehdflow.jobs import pump_curve as job
+
+    a, b = _twin_cases(tmp_path)
+    text = b.read_text().replace("voltage_kV = 10.0", "voltage_kV = 3.0", 1)
+    b.write_text(text)                           # different inputs: two computations
+    monkeypatch.setattr(job, "curve_worker", _fake_curve_worker)
+    _fail_writes_under(monkeypatch, str(tmp_path / "pc" / "second"))
+    assert main(["pump-curve", str(a), str(b), "--out", str(tmp_path / "pc"), "--workers", "0", "--quiet"]) == 1
+    err = [ln for ln in capsys.readouterr().err.splitlines() if "second" in ln]
+    assert err and "No space left on device" in err[0] and str(tmp_path / "pc" / "second" / "pump_curve.csv") in err[0]

@@ -173,11 +173,32 @@ def _umask_mode() -> int:
     return 0o666 & ~mask
 
 
+def named_error(exc: OSError, path) -> OSError:
+    """``exc`` with the file being written, ``path``, as its filename when it names none or only the temporary
+    file (a full disk fails in ``write`` or ``fsync``, which name no file): the message then says which file."""
+    name = getattr(exc, "filename", None)
+    if name is not None and not is_temp_name(Path(str(name)).name):
+        return exc
+    new = type(exc)(exc.errno, exc.strerror or str(exc), str(path)) if exc.errno else OSError(f"{exc}: {path}")
+    new.__cause__ = exc
+    return new
+
+
+def _raise_named(exc: OSError, path):
+    new = named_error(exc, path)
+    if new is exc:
+        raise exc
+    raise new from exc
+
+
 def write_text_atomic(path, text: str) -> Path:
-    """Write ``text`` to ``path`` atomically (readers never see a partial file)."""
+    """Write ``text`` to ``path`` atomically (readers never see a partial file). An ``OSError`` names ``path``."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=TMP_MARK, dir=path.parent)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=TMP_MARK, dir=path.parent)
+    except OSError as exc:
+        _raise_named(exc, path)
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
             fh.write(text)
@@ -185,9 +206,11 @@ def write_text_atomic(path, text: str) -> Path:
             os.fsync(fh.fileno())
         os.chmod(tmp, _umask_mode())
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         if os.path.exists(tmp):
             os.unlink(tmp)
+        if isinstance(exc, OSError):
+            _raise_named(exc, path)
         raise
     _written(path)
     return path
@@ -222,14 +245,19 @@ def atomic_path(path):
     @contextlib.contextmanager
     def _cm():
         p = Path(path)
-        p.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{p.stem}.", suffix=TMP_MARK + p.suffix, dir=p.parent)
-        os.close(fd)
+        try:
+            p.parent.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(prefix=f".{p.stem}.", suffix=TMP_MARK + p.suffix, dir=p.parent)
+            os.close(fd)
+        except OSError as exc:
+            _raise_named(exc, p)
         try:
             yield Path(tmp)
             os.chmod(tmp, _umask_mode())
             os.replace(tmp, p)
             _written(p)
+        except OSError as exc:   # the writer's or the rename's error names the file being written
+            _raise_named(exc, p)
         finally:
             if os.path.exists(tmp):
                 os.unlink(tmp)
