@@ -574,3 +574,37 @@ def test_pump_curve_on_a_disk_that_fills_names_the_file_it_could_not_write(tmp_p
     assert main(["pump-curve", str(a), str(b), "--out", str(tmp_path / "pc"), "--workers", "0", "--quiet"]) == 1
     err = [ln for ln in capsys.readouterr().err.splitlines() if "second" in ln]
     assert err and "No space left on device" in err[0] and str(tmp_path / "pc" / "second" / "pump_curve.csv") in err[0]
+
+
+# ---- SIGINT stops a command started with SIGINT ignored (a background job of a script) ----
+
+def test_sigint_stops_a_pump_curve_started_with_sigint_ignored(tmp_path):
+    """A background job of a non-interactive shell inherits SIGINT ignored; the pump curve then ran to its end
+    (exit 0) whatever SIGINT it got. Now it stops: exit 130 within seconds, "interrupted" on stderr."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""),
+               OPENBLAS_NUM_THREADS="1")
+    argv = [sys.executable, "-m", "ehdflow", "pump-curve", str(ROOT / "cases" / "gap_family" / "gap1.2.toml"),
+            "--out", str(tmp_path / "pc"), "--workers", "0", "--set", "pump.voltage_min_kV=1",
+            "--set", "pump.voltage_max_kV=3", "--set", "grid.h_min_mm=0.05", "--set", "grid.h_max_mm=0.4"]
+    proc = subprocess.Popen(argv, cwd=tmp_path, env=env, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN), start_new_session=True)
+    try:
+        for line in proc.stderr:   # the first progress line: the solve is under way
+            if "done" in line or "eigenvalues" in line:
+                break
+        os.killpg(proc.pid, signal.SIGINT)
+        t0 = time.monotonic()
+        rc = proc.wait(timeout=60)
+        waited = time.monotonic() - t0
+        err = proc.stderr.read()
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert rc == 130 and waited < 20 and "ehdflow: interrupted" in err, (rc, waited, err[-500:])

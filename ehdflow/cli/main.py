@@ -137,7 +137,22 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _interruptible() -> None:
+    """Let SIGINT interrupt the command even when it was started with SIGINT ignored (a background job of a
+    non-interactive shell inherits it ignored): it then stops cleanly (records kept, exit 130, rerun to resume)
+    instead of running to its end. An explicit handler the caller installed is kept."""
+    import signal
+
+    try:
+        if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+            signal.signal(signal.SIGINT, signal.default_int_handler)
+    except (ValueError, OSError, AttributeError):  # not the main thread, or no SIGINT on this platform
+        pass
+
+
 def main(argv=None) -> int:
+    if argv is None:   # the command line (not a library call of main): SIGINT always interrupts
+        _interruptible()
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
