@@ -289,8 +289,9 @@ def test_stored_state_of_another_key_or_voltage_or_edited_is_refused(tmp_path):
     pc.put_state("k2", {"x": np.zeros(4)}, 2000.0)
     swapped = pc.state_path("k1").read_bytes()
     pc.state_path("k2").write_bytes(swapped)                  # k1's state under k2's name
-    assert pc.get_state("k2", 2000.0) == (False, None) and pc.get_state("k2", 1000.0) == (False, None)
-    assert pc.get_state("k1", 2000.0) == (False, None)         # the right key, another voltage
+    with pytest.warns(RuntimeWarning, match="refused"):
+        assert pc.get_state("k2", 2000.0) == (False, None) and pc.get_state("k2", 1000.0) == (False, None)
+        assert pc.get_state("k1", 2000.0) == (False, None)     # the right key, another voltage
     assert pc.get_state("k1", 1000.0)[0]
     with np.load(io.BytesIO(swapped), allow_pickle=False) as z:   # an edited array under the original digest
         arrays = {n: z[n] for n in z.files}
@@ -298,7 +299,57 @@ def test_stored_state_of_another_key_or_voltage_or_edited_is_refused(tmp_path):
     buf = io.BytesIO()
     np.savez(buf, **arrays)
     pc.state_path("k1").write_bytes(buf.getvalue())
-    assert pc.get_state("k1", 1000.0) == (False, None)
+    with pytest.warns(RuntimeWarning, match="digest does not match"):
+        assert pc.get_state("k1", 1000.0) == (False, None)
+
+
+def test_a_refused_state_file_is_named_in_a_warning_with_its_reason(tmp_path):
+    import numpy as np
+
+    from ehdflow.sweep.cache import PointCache
+
+    pc = PointCache(tmp_path)
+    pc.put_state("k1", {"x": np.ones(4)}, 1000.0)
+    pc.put_state("k2", {"x": np.zeros(4)}, 2000.0)
+    pc.state_path("k2").write_bytes(pc.state_path("k1").read_bytes())      # k1's state under k2's name
+    why = r"k2\.state\.npz refused \(stored for another point: its key differs\): the point at 2 kV is recomputed"
+    with pytest.warns(RuntimeWarning, match=why):
+        assert pc.get_state("k2", 2000.0) == (False, None)
+    with pytest.warns(RuntimeWarning, match="refused \\(stored for another voltage"):
+        assert pc.get_state("k1", 2000.0) == (False, None)
+    pc.state_path("k1").write_bytes(b"not an npz")
+    with pytest.warns(RuntimeWarning, match="refused \\(unreadable"):
+        assert pc.get_state("k1", 1000.0) == (False, None)
+    assert pc.get_state("missing", 1000.0) == (False, None)                 # no file: nothing to warn about
+
+
+def test_a_resumed_curve_recomputes_the_points_whose_states_were_swapped(tmp_path, monkeypatch):
+    """Two voltages' stored states exchanged on disk: the resumed curve refuses both (with a warning each) and
+    recomputes those points instead of continuing from another point's state; its rows equal the first run's."""
+    import ehdflow.pump.curve as curve
+    from ehdflow.config.case import load_case
+    from ehdflow.pump.curve import point_inputs_hash
+    from ehdflow.sweep.cache import PointCache
+    from ehdflow.sweep.task import task_key
+
+    case = load_case(ROOT / "cases" / "paper_pump_curve.toml",
+                     ["pump.voltage_max_kV=2", "flow.coupling='one_way'", "flow.inertia=false",
+                      "grid.h_min_mm=0.05", "grid.h_max_mm=0.2"])
+    first = curve.compute_levels(case, [0], tmp_path)[0]
+    pc, base = PointCache(tmp_path), point_inputs_hash(case)
+    k1, k2 = (task_key(base, "pump-point", 0, v) for v in (1000.0, 2000.0))
+    a, b = pc.state_path(k1).read_bytes(), pc.state_path(k2).read_bytes()
+    pc.state_path(k1).write_bytes(b)
+    pc.state_path(k2).write_bytes(a)
+    calls = []
+    real = curve.pair_pump_point
+    monkeypatch.setattr(curve, "pair_pump_point", lambda *args, **kw: calls.append(args[2]) or real(*args, **kw))
+    with pytest.warns(RuntimeWarning, match="refused") as seen:
+        again = curve.compute_levels(case, [0], tmp_path)[0]
+    assert calls == [1000.0, 2000.0] and len([w for w in seen if "refused" in str(w.message)]) == 2
+    strip = [{k: v for k, v in r.items() if k != "wall_time_s"} for r in first]
+    assert [{k: v for k, v in r.items() if k != "wall_time_s"} for r in again] == strip
+    assert pc.get_state(k1, 1000.0)[0] and pc.get_state(k2, 2000.0)[0]      # stored again, each its own
 
 
 def test_coupled_pair_state_survives_the_store(tmp_path):
@@ -453,3 +504,107 @@ def test_sweep_worker_shows_a_warning_as_one_line(tmp_path, capsys):
         warnings.simplefilter("always")
         assert execute(_warning_worker, {}, str(tmp_path), "k", mark=True)["status"] == "ok"
     assert capsys.readouterr().err == "WARNING: a worker's warning (a test warning)\n"
+
+
+# ---- a disk that fills while a file is written: the message names the file ----
+
+def _fail_writes_under(monkeypatch, folder: str):
+    """``os.fsync`` fails with ENOSPC and no file name (as a full disk fails) for files written under ``folder``."""
+    import errno
+    import os
+
+    import ehdflow.io.atomic as atomic
+
+    real_fsync, real_mkstemp = os.fsync, atomic.tempfile.mkstemp
+    full: set = set()
+
+    def mkstemp(*args, **kw):
+        fd, name = real_mkstemp(*args, **kw)
+        (full.add if folder in str(name) else full.discard)(fd)   # a descriptor number is reused once closed
+        return fd, name
+
+    def fsync(fd):
+        if fd in full:
+            full.discard(fd)
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real_fsync(fd)
+
+    monkeypatch.setattr(atomic.tempfile, "mkstemp", mkstemp)
+    monkeypatch.setattr(atomic.os, "fsync", fsync)
+
+
+def test_a_full_disk_while_writing_names_the_file(tmp_path, monkeypatch):
+    import errno
+
+    from ehdflow.io.atomic import write_bytes_atomic, write_json_atomic, write_text_atomic
+
+    _fail_writes_under(monkeypatch, str(tmp_path / "full"))
+    for write, target, data in ((write_text_atomic, "a.csv", "x"), (write_json_atomic, "b.json", {"x": 1})):
+        with pytest.raises(OSError) as exc:
+            write(tmp_path / "full" / target, data)
+        assert exc.value.errno == errno.ENOSPC and exc.value.filename == str(tmp_path / "full" / target)
+        assert str(tmp_path / "full" / target) in str(exc.value)
+    assert write_text_atomic(tmp_path / "ok" / "c.csv", "y").read_text() == "y"          # elsewhere: written
+    assert not [p for p in (tmp_path / "full").iterdir()]                                 # no temporary left
+    import os
+
+    real_replace = os.replace
+
+    def replace(src, dst):   # the rename fails too (and, like a write, names no file)
+        if str(tmp_path / "full") in str(dst):
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real_replace(src, dst)
+
+    monkeypatch.setattr("ehdflow.io.atomic.os.replace", replace)
+    with pytest.raises(OSError, match="No space left on device: .*full/d.png"):
+        write_bytes_atomic(tmp_path / "full" / "d.png", b"\x89PNG")
+
+
+def test_pump_curve_on_a_disk_that_fills_names_the_file_it_could_not_write(tmp_path, monkeypatch, capsys):
+    """The second of two curves cannot write its files: exit 1, and the one line on it names a file of its
+    folder (it used to say only "OSError: [Errno 28] No space left on device")."""
+    from ehdflow.cli.main import main
+    from ehdflow.jobs import pump_curve as job
+
+    a, b = _twin_cases(tmp_path)
+    text = b.read_text().replace("voltage_kV = 10.0", "voltage_kV = 3.0", 1)
+    b.write_text(text)                           # different inputs: two computations
+    monkeypatch.setattr(job, "curve_worker", _fake_curve_worker)
+    _fail_writes_under(monkeypatch, str(tmp_path / "pc" / "second"))
+    assert main(["pump-curve", str(a), str(b), "--out", str(tmp_path / "pc"), "--workers", "0", "--quiet"]) == 1
+    err = [ln for ln in capsys.readouterr().err.splitlines() if "second" in ln]
+    assert err and "No space left on device" in err[0] and str(tmp_path / "pc" / "second" / "pump_curve.csv") in err[0]
+
+
+# ---- SIGINT stops a command started with SIGINT ignored (a background job of a script) ----
+
+def test_sigint_stops_a_pump_curve_started_with_sigint_ignored(tmp_path):
+    """A background job of a non-interactive shell inherits SIGINT ignored; the pump curve then ran to its end
+    (exit 0) whatever SIGINT it got. Now it stops: exit 130 within seconds, "interrupted" on stderr."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""),
+               OPENBLAS_NUM_THREADS="1")
+    argv = [sys.executable, "-m", "ehdflow", "pump-curve", str(ROOT / "cases" / "gap_family" / "gap1.2.toml"),
+            "--out", str(tmp_path / "pc"), "--workers", "0", "--set", "pump.voltage_min_kV=1",
+            "--set", "pump.voltage_max_kV=3", "--set", "grid.h_min_mm=0.05", "--set", "grid.h_max_mm=0.4"]
+    proc = subprocess.Popen(argv, cwd=tmp_path, env=env, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN), start_new_session=True)
+    try:
+        for line in proc.stderr:   # the first progress line: the solve is under way
+            if "done" in line or "eigenvalues" in line:
+                break
+        os.killpg(proc.pid, signal.SIGINT)
+        t0 = time.monotonic()
+        rc = proc.wait(timeout=60)
+        waited = time.monotonic() - t0
+        err = proc.stderr.read()
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert rc == 130 and waited < 20 and "ehdflow: interrupted" in err, (rc, waited, err[-500:])
