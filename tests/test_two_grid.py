@@ -54,12 +54,14 @@ def test_two_grid_coupling_on_one_grid_is_the_monolithic_solve():
 
 def test_restricted_coulomb_force_of_a_real_charge_keeps_the_net_force():
     """The 1 kV injected charge on the charge grid (coarse pump, charge_refine = 1: 202 × 38) restricted to the
-    flow grid (101 × 19): the net x force per pair is the charge grid's to round-off, and the restricted
-    field is not the flow grid's own Coulomb force (so the charge grid matters)."""
+    flow grid (101 × 19): the net x force on the free faces (what the flow feels; the force the charge grid's
+    free faces near an electrode's side put on a coarse wall face moves to its fluid neighbour) is the charge
+    grid's to round-off, and the restricted field is not the flow grid's own Coulomb force."""
     import numpy as np
 
     from ehdflow.coupled.forces import face_coulomb_force
-    from ehdflow.coupled.two_grid import net_force, restricted_force, two_grid_problems
+    from ehdflow.coupled.grid_transfer import free_faces
+    from ehdflow.coupled.two_grid import restricted_force, two_grid_problems
     from ehdflow.electric.registry import get_model
 
     case = _case(["flow.coupling=two_grid", "grid.charge_refine=1"])
@@ -69,10 +71,42 @@ def test_restricted_coulomb_force_of_a_real_charge_keeps_the_net_force():
     model = get_model(case.electric.model)
     electric = model.solve(problems.charge, case, 1000.0)
     fx, _ = restricted_force(problems, electric)
-    n = fg.nx
-    restricted_net = float(np.sum(fx[:n] * np.asarray(fg.dxf)[:n, None] * np.diff(fg.yf)[None, :]))
-    assert restricted_net / problems.flow.pairs_per_cell == pytest.approx(net_force(problems.charge, electric),
-                                                                          rel=1e-12)
+
+    def free_net(grid, fluid, force):
+        n = grid.nx
+        free = free_faces(fluid)[0][:n]
+        volumes = np.asarray(grid.dxf)[:n, None] * np.diff(grid.yf)[None, :]
+        return float(np.sum(np.where(free, force[:n], 0.0) * volumes))
+
+    fine, _ = face_coulomb_force(cg, electric.phi, electric.charge)
+    expected = free_net(cg, problems.charge.tags.fluid, fine)
+    assert free_net(fg, problems.flow.tags.fluid, fx) == pytest.approx(expected, rel=1e-12)
     coarse = model.solve(problems.flow, case, 1000.0)
     own, _ = face_coulomb_force(fg, coarse.phi, coarse.charge)
     assert np.max(np.abs(own - fx)) > 1e-3 * np.max(np.abs(own))
+
+
+@pytest.mark.slow
+def test_run_with_two_grids_writes_the_flow_on_its_own_grid(tmp_path):
+    """``ehdflow run`` of the coarse pump at 1 kV with flow.coupling = two_grid and charge_refine = 1: the
+    charge fields on the 202 × 38 charge grid, the flow fields on the 101 × 19 flow grid in flow_fields.vtu,
+    and the summary's Δp₀ positive and below the one-grid value (the finer charge grid lowers it)."""
+    import json
+
+    import meshio
+
+    from ehdflow.cli import main
+
+    out = tmp_path / "run"
+    sets = COARSE + ["flow.enabled=true", "flow.coupling=two_grid", "grid.charge_refine=1", "output.write_fields=true",
+                     "electric.voltage_kV=1", "electric.model=unipolar_injection"]
+    args = ["run", str(shipped("cases/paper_pump_curve.toml")), "--out", str(out), "--quiet"]
+    for s in sets:
+        args += ["--set", s]
+    assert main(args) == 0
+    charge = meshio.read(out / "fields.vtu")
+    flow = meshio.read(out / "flow_fields.vtu")
+    assert len(charge.cells[0].data) == 202 * 38 and len(flow.cells[0].data) == 101 * 19
+    assert "u_free_m_s" in flow.cell_data and "u_free_m_s" not in charge.cell_data
+    dp0 = json.loads((out / "summary.json").read_text())["pump"]["blocked_pressure_rise_Pa"]
+    assert 0.0 < dp0 < 6.767  # the one-grid coarse value (docs/coupled.md)

@@ -18,7 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["stream_function", "interpolate_nodes", "face_velocities", "transfer_velocity", "restrict_face_force"]
+__all__ = ["stream_function", "interpolate_nodes", "face_velocities", "transfer_velocity", "restrict_face_force",
+           "free_faces"]
 
 
 def stream_function(grid, u_faces) -> np.ndarray:
@@ -79,12 +80,47 @@ def _integrate_1d(edges_a, values, edges_b, axis: int, period: float | None = No
     return np.moveaxis(out, 0, axis)
 
 
-def restrict_face_force(source, force, target) -> tuple[np.ndarray, np.ndarray]:
+def free_faces(fluid) -> tuple[np.ndarray, np.ndarray]:
+    """(x-faces (nx+1, ny), y-faces (nx, ny+1)) between two fluid cells of the periodic cell mask ``fluid``
+    (nx, ny): the faces whose momentum the flow solves (walls and electrode faces are not free)."""
+    fluid = np.asarray(fluid, bool)
+    fx = np.empty((fluid.shape[0] + 1, fluid.shape[1]), bool)
+    fx[1:-1] = fluid[:-1] & fluid[1:]
+    fx[0] = fx[-1] = fluid[-1] & fluid[0]
+    fy = np.zeros((fluid.shape[0], fluid.shape[1] + 1), bool)
+    fy[:, 1:-1] = fluid[:, :-1] & fluid[:, 1:]
+    return fx, fy
+
+
+def _fold_into_free(integral, free, axis: int, periodic: bool) -> np.ndarray:
+    """Integrals of non-free faces moved to their free neighbour along ``axis`` (the fluid side of a wall
+    face: its volume's fluid half carries the force of the source's free faces there); a face with no free
+    neighbour keeps it (it lies in a solid, where the source force is zero)."""
+    out = np.where(free, integral, 0.0)
+    n = integral.shape[axis]
+    for idx in zip(*np.nonzero(~free & (integral != 0.0))):
+        for step in (-1, 1):
+            k = idx[axis] + step
+            if periodic:
+                k %= n - 1           # x-faces: n - 1 distinct (the seam twice)
+            if not 0 <= k < n:
+                continue
+            nb = tuple(k if a == axis else i for a, i in enumerate(idx))
+            if free[nb]:
+                out[nb] += integral[idx]
+                break
+    return out
+
+
+def restrict_face_force(source, force, target, target_free=None) -> tuple[np.ndarray, np.ndarray]:
     """The face force density (f_x on x-faces (nx+1, ny), f_y on y-faces (nx, ny+1)) [N/m³] of grid
     ``source`` on the faces of grid ``target``, conserving its integral over every target control volume.
 
     Both grids span the same cell; periodic in x when ``source.periodic_x`` (the seam face's two copies
-    then carry one value)."""
+    then carry one value). ``target_free``: the target's free faces (``free_faces``); the integral a wall or
+    electrode face of the target collects (the source's free faces within half a target cell of a wall) then
+    moves to its free neighbour, so the net force on the free faces — the force the flow feels — is the
+    source's."""
     fx, fy = (np.asarray(a, float) for a in force)
     periodic = bool(source.periodic_x)
     L = float(source.xf[-1] - source.xf[0])
@@ -93,11 +129,18 @@ def restrict_face_force(source, force, target) -> tuple[np.ndarray, np.ndarray]:
     fx_src = fx[:-1] if periodic else fx
     ex_s, ex_t = _centre_edges(sxf, periodic), _centre_edges(txf, periodic)
     ix = _integrate_1d(ex_s, _integrate_1d(syf, fx_src, tyf, axis=1), ex_t, axis=0, period=L if periodic else None)
-    gx = ix / (np.diff(ex_t)[:, None] * np.diff(tyf)[None, :])
     if periodic:
-        gx = np.concatenate([gx, gx[:1]], axis=0)
+        ix = np.concatenate([ix, ix[:1]], axis=0)
+    if target_free is not None:
+        ix = _fold_into_free(ix, np.asarray(target_free[0], bool), 0, periodic)
+        if periodic:
+            ix[-1] = ix[0]
+    widths = np.diff(ex_t)
+    gx = ix / (np.concatenate([widths, widths[:1]]) if periodic else widths)[:, None] / np.diff(tyf)[None, :]
     # y-faces: volumes [xf_i, xf_i+1] × [centre_{j-1}, centre_j] (half volumes at the walls)
     ey_s, ey_t = _centre_edges(syf, False), _centre_edges(tyf, False)
     iy = _integrate_1d(sxf, _integrate_1d(ey_s, fy, ey_t, axis=1), txf, axis=0)
+    if target_free is not None:
+        iy = _fold_into_free(iy, np.asarray(target_free[1], bool), 1, False)
     gy = iy / (np.diff(txf)[:, None] * np.diff(ey_t)[None, :])
     return gx, gy

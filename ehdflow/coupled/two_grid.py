@@ -26,7 +26,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ehdflow.coupled.forces import face_coulomb_force
-from ehdflow.coupled.grid_transfer import restrict_face_force, transfer_velocity
+from ehdflow.coupled.grid_transfer import free_faces, restrict_face_force, transfer_velocity
 from ehdflow.coupled.one_way import CouplingSolve
 from ehdflow.domain.problem import build_problem
 from ehdflow.errors import CaseError, ConvergenceError
@@ -51,9 +51,10 @@ def flow_grid_case(case):
 
 
 def two_grid_problems(case, charge_problem=None) -> TwoGridProblems:
-    """The flow grid's problem and the charge grid's (``charge_problem`` if given, else built) of ``case``."""
+    """The flow grid's problem and the charge grid's (``charge_problem`` if given, else built) of ``case``; the
+    flow grid gets the charge problem's extra refinements (a grid study refines both)."""
     charge = build_problem(case) if charge_problem is None else charge_problem
-    return TwoGridProblems(build_problem(flow_grid_case(case)), charge)
+    return TwoGridProblems(build_problem(flow_grid_case(case), charge.refine_extra), charge)
 
 
 #: iterates kept by the Anderson acceleration of the two-grid fixed point
@@ -72,7 +73,10 @@ def _unpack(grid, x):
 def restricted_force(problems: TwoGridProblems, electric):
     """The Coulomb face force [N/m³] of a charge-grid ``electric`` result on the flow grid's faces."""
     g = problems.charge.grid
-    return restrict_face_force(g, face_coulomb_force(g, electric.phi, electric.charge), problems.flow.grid)
+    source = face_coulomb_force(g, electric.phi, electric.charge)
+    free_src = free_faces(problems.charge.tags.fluid)
+    source = (np.where(free_src[0], source[0], 0.0), np.where(free_src[1], source[1], 0.0))
+    return restrict_face_force(g, source, problems.flow.grid, target_free=free_faces(problems.flow.tags.fluid))
 
 
 class _Flows:

@@ -31,6 +31,8 @@ class PairProblem:
     geometry: PairGeometry
     grid: StructuredGrid
     tags: GridTags
+    #: the 2× refinements added to the case's grid (a grid study's level), 0 otherwise
+    refine_extra: int = 0
 
     @property
     def pairs_per_cell(self) -> int:
@@ -125,4 +127,4 @@ def build_problem(case: Case, refine_extra: int = 0) -> PairProblem:
     check_gap_resolution(geom, grid)
     check_peak_distance(geom, case.output.peak_field_distance_mm * MM, g.h_min_mm * MM)
     tags = tag_grid(geom, grid)
-    return PairProblem(geom, grid, tags)
+    return PairProblem(geom, grid, tags, refine_extra)

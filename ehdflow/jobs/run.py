@@ -131,6 +131,9 @@ def run_case(case: Case, out_dir, log=print, allow_breakdown: bool = False, warn
         problem, result = solve_case(case)
     g = problem.grid
     log(f"  grid {g.nx} x {g.ny} cells, solved in {time.perf_counter() - t0:.2f} s")
+    if point is not None and point.flow_problem is not None:
+        fg = point.flow_problem.grid
+        log(f"  two grids: charge on {g.nx} x {g.ny} cells, flow on {fg.nx} x {fg.ny} cells")
     if point is not None:
         log(f"  flow ({case.flow.coupling}): blocked pressure rise {point.scalars['blocked_pressure_rise_Pa']:.4g} Pa, "
             f"free flow {point.scalars['free_flow_rate_per_pair_mL_min']:.4g} mL/min per pair, "
@@ -144,22 +147,29 @@ def run_case(case: Case, out_dir, log=print, allow_breakdown: bool = False, warn
     for w in summary["validity_warnings"]:
         warn(w["message"])
     out.mkdir(parents=True, exist_ok=True)
+    flow_grid = point.flow_problem.grid if point is not None and point.flow_problem is not None else g
     if case.output.write_fields:
         fields = {"phi_V": result.phi, "Ex_V_m": result.Ex, "Ey_V_m": result.Ey, "Emag_V_m": result.Emag,
                   "charge_C_m3": result.charge, "fx_N_m3": result.fx, "fy_N_m3": result.fy,
                   "electrode_tag": problem.tags.solid.astype(float)}
         fields.update({k: v for k, v in result.extra_fields.items() if np.shape(v) == g.shape})
+        flow_fields = {}
         if point is not None:
             free = point.characteristic.free_flow
-            fields.update({"u_free_m_s": free.u_cells, "v_free_m_s": free.v_cells,
-                           "p_blocked_Pa": np.nan_to_num(point.characteristic.blocked_flow.total_pressure())})
+            flow_fields = {"u_free_m_s": free.u_cells, "v_free_m_s": free.v_cells,
+                           "p_blocked_Pa": np.nan_to_num(point.characteristic.blocked_flow.total_pressure())}
+        if flow_grid is g:
+            fields.update(flow_fields)
+        elif flow_fields:   # two-grid coupling: the flow on its own grid, in its own file
+            write_fields_vtu(out / "flow_fields.vtu", flow_grid, flow_fields)
         write_fields_vtu(out / "fields.vtu", g, fields)
     if case.output.write_plots:
         plot_fields_png(out / "fields.png", problem, result, V, case_title(case))
         if point is not None:
             from ehdflow.flow import plot_flow
 
-            plot_flow(out / "flow.png", g, point.characteristic.free_flow, title=f"{case_title(case)}: free flow",
+            plot_flow(out / "flow.png", flow_grid, point.characteristic.free_flow,
+                      title=f"{case_title(case)}: free flow",
                       decorate=lambda ax: draw_electrodes(ax, problem.geometry))
     summary["wall_time_s"] = time.perf_counter() - t0
     write_json_atomic(out / "summary.json", summary)

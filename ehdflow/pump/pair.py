@@ -55,6 +55,8 @@ class PumpPoint:
     state: object = None
     states: dict = field(default_factory=dict)
     characteristic_samples: list = field(default_factory=list)
+    #: the problem the flow fields of ``characteristic`` live on, when not ``electric``'s (two-grid coupling)
+    flow_problem: object = None
 
 
 def pair_pump_point(problem, case, voltage: float, model, state=None, log=None) -> PumpPoint:
@@ -70,10 +72,13 @@ def pair_pump_point(problem, case, voltage: float, model, state=None, log=None) 
         from ehdflow.coupled.two_grid import two_grid_coupling, two_grid_problems
 
         # ``problem`` is the charge grid (built with the charge-grid keys); the flow keeps the base grid
-        solve = two_grid_coupling(two_grid_problems(case, problem), case, voltage, model, state, log=log)
+        problems = two_grid_problems(case, problem)
+        flow_problem = problems.flow
+        solve = two_grid_coupling(problems, case, voltage, model, state, log=log)
     else:
         coupling = picard_coupling if case.flow.coupling == "picard" else one_way_coupling
         solve = coupling(problem, case, voltage, model, state)
+        flow_problem = None
     electric, pc, one_way, history = solve.electric, solve.characteristic, solve.one_way, solve.history
     dp0, q0 = pc.blocked_pressure_rise, pc.free_flow_rate
     current = abs(electric.currents.get("collector", 0.0)) / problem.pairs_per_cell  # A/m per pair
@@ -96,7 +101,7 @@ def pair_pump_point(problem, case, voltage: float, model, state=None, log=None) 
                        q, dp, power, current, "steady")
                for k, (q, dp) in enumerate(zip(pc.flow_rates, pc.pressure_rises))]
     return PumpPoint(voltage, electric, pc, scalars, history, time.perf_counter() - t0, state=electric.state,
-                     characteristic_samples=samples)
+                     characteristic_samples=samples, flow_problem=flow_problem)
 
 
 def coupling_adequacy(coupling: str, electric_reynolds: float) -> dict:
