@@ -42,6 +42,8 @@ class CouplingSolve:
     characteristic: PairCharacteristic
     one_way: tuple
     history: list = field(default_factory=list)
+    #: two-grid coupling: the charge-grid electric result of each branch ({"free": …, "blocked": …})
+    branch_electric: dict = field(default_factory=dict)
 
 
 def flow_characteristic(problem, case, result, face=None) -> PairCharacteristic:

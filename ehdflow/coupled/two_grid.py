@@ -122,7 +122,8 @@ class _Flows:
 def two_grid_coupling(problems: TwoGridProblems, case, voltage: float, model, state=None,
                       log=None, branches=("free", "blocked")) -> CouplingSolve:
     """Δp₀ and Q₀ of the two-way steady states with the charge on ``problems.charge`` and the flow on
-    ``problems.flow`` (module docstring). ``state``: a charge-grid electric state to start from; ``log``:
+    ``problems.flow`` (module docstring). ``state``: a charge-grid electric state to start from, or the
+    ``CouplingSolve`` of a previous voltage (its flows and charges start the iteration); ``log``:
     called with a line per iteration; ``branches``: the states iterated (one alone for a study; the other
     keeps its one-way value).
 
@@ -135,18 +136,26 @@ def two_grid_coupling(problems: TwoGridProblems, case, voltage: float, model, st
     fp, cp = problems.flow, problems.charge
     flows = _Flows(fp, case)
     t0 = time.perf_counter()
-    first = model.solve(cp, case, voltage, state=state)
-    force = restricted_force(problems, first)
-    free = flows.free(force)
-    g, blocked = flows.blocked(force, initial=free)
-    one_way = (flows.characteristic(free, g, blocked).blocked_pressure_rise, free.flow_rate)
+    if isinstance(state, CouplingSolve) and state.branch_electric:
+        # continuation in voltage: the previous voltage's flows and charges start the iteration (the one-way
+        # force of a strong voltage drives an inertial flow the Navier–Stokes Newton does not reach from rest)
+        prev = state.characteristic
+        free, blocked, g = prev.free_flow, prev.blocked_flow, prev.blocked_pressure_gradient
+        electric = dict(state.branch_electric)
+        one_way = (float("nan"), float("nan"))
+    else:
+        first = model.solve(cp, case, voltage, state=state)
+        force = restricted_force(problems, first)
+        free = flows.free(force)
+        g, blocked = flows.blocked(force, initial=free)
+        one_way = (flows.characteristic(free, g, blocked).blocked_pressure_rise, free.flow_rate)
+        electric = {"free": first, "blocked": first}
     w = case.flow.coupling_relaxation
     # the fixed point is the flow-grid velocity of each branch, Anderson-accelerated (Picard alone contracts
     # by ~0.9 an iteration on the free branch at 1 kV)
     x = {"free": _pack(free), "blocked": _pack(blocked)}
     mixers = {name: AndersonMixer(ANDERSON_DEPTH) for name in x}
-    electric = {"free": first, "blocked": first}
-    dp, q = one_way
+    dp, q = flows.characteristic(free, g, blocked).blocked_pressure_rise, free.flow_rate
     history = []
     for it in range(case.flow.max_coupling):
         for name in branches:
@@ -174,7 +183,7 @@ def two_grid_coupling(problems: TwoGridProblems, case, voltage: float, model, st
     else:
         raise ConvergenceError("two-way electric-flow coupling on two grids (Picard)", history,
                                case.flow.coupling_tol, state=pc)
-    return CouplingSolve(electric["free"], pc, one_way, history)
+    return CouplingSolve(electric["free"], pc, one_way, history, branch_electric=electric)
 
 
 def net_force(problem, electric) -> float:
