@@ -110,3 +110,27 @@ def test_run_with_two_grids_writes_the_flow_on_its_own_grid(tmp_path):
     assert "u_free_m_s" in flow.cell_data and "u_free_m_s" not in charge.cell_data
     dp0 = json.loads((out / "summary.json").read_text())["pump"]["blocked_pressure_rise_Pa"]
     assert 0.0 < dp0 < 6.767  # the one-grid coarse value (docs/coupled.md)
+
+
+@pytest.mark.slow
+def test_two_grid_pump_points_continue_in_voltage():
+    """Two pump points of the coarse pump with the charge refined once (1 → 1.5 kV): the second starts from the
+    first's flows and charges (no one-way start: its two-way change is not defined), both states converge, Δp₀
+    and Q₀ grow with the voltage, and the point cache stores the state as a plain charge state."""
+    import math
+
+    from ehdflow.domain.problem import build_problem
+    from ehdflow.electric.registry import get_model
+    from ehdflow.pump.pair import pair_pump_point, stored_state
+
+    case = _case(["flow.coupling=two_grid", "grid.charge_refine=1", "flow.coupling_tol=1e-4", "flow.max_coupling=80"])
+    problem, model = build_problem(case), get_model(case.electric.model)
+    first = pair_pump_point(problem, case, 1000.0, model)
+    second = pair_pump_point(problem, case, 1500.0, model, state=first.state)
+    assert first.flow_problem.grid.shape == (101, 19) and problem.grid.shape == (202, 38)
+    assert not math.isnan(first.scalars["two_way_change_dp0"])
+    assert math.isnan(second.scalars["two_way_change_dp0"])
+    for key in ("blocked_pressure_rise_Pa", "free_flow_rate_m2_s"):
+        assert second.scalars[key] > 1.5 * first.scalars[key] > 0
+    assert max(second.coupling_history[-1], first.coupling_history[-1]) <= 1e-4
+    assert set(stored_state(second.state)) == {"plain"}

@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ehdflow.config.units import KV, ML_PER_MIN
-from ehdflow.coupled.one_way import one_way_coupling, picard_coupling
+from ehdflow.coupled.one_way import CouplingSolve, one_way_coupling, picard_coupling
 from ehdflow.flow.characteristic import PairCharacteristic
 
 ONE_WAY_RE_E = 0.05  # one-way coupling is adequate below this electric Reynolds number (docs/coupled.md)
@@ -100,7 +100,9 @@ def pair_pump_point(problem, case, voltage: float, model, state=None, log=None) 
     samples = [_sample("free" if k == 0 else ("blocked" if k == pc.pressure_rises.size - 1 else f"load_{k}"),
                        q, dp, power, current, "steady")
                for k, (q, dp) in enumerate(zip(pc.flow_rates, pc.pressure_rises))]
-    return PumpPoint(voltage, electric, pc, scalars, history, time.perf_counter() - t0, state=electric.state,
+    # two-grid: the whole solve (flows and both branches' charges) starts the next voltage
+    nxt = solve if flow_problem is not None else electric.state
+    return PumpPoint(voltage, electric, pc, scalars, history, time.perf_counter() - t0, state=nxt,
                      characteristic_samples=samples, flow_problem=flow_problem)
 
 
@@ -182,11 +184,14 @@ def validity_warnings(case, scalars) -> list[str]:
 
 def stored_state(state):
     """A pump point's ``.state`` (a ``CoupledPair``, an electric state dict or None) as the plain tree the point
-    cache stores without pickle; ``restored_state`` turns it back."""
+    cache stores without pickle; ``restored_state`` turns it back. A two-grid solve (``CouplingSolve``) is stored
+    as its charge state: a resumed curve restarts that voltage's flows from the one-way state."""
     from ehdflow.coupled.pair import CoupledPair
 
     if isinstance(state, CoupledPair):
         return {"coupled_pair": state.stored()}
+    if isinstance(state, CouplingSolve):
+        return {"plain": state.electric.state}
     return {"plain": state}
 
 
