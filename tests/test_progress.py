@@ -247,24 +247,9 @@ def test_the_real_time_average_lines_are_read_and_counted():
     coupled pair's prefix; every line is recognised, its windows counted as the loop counts them (2 fixed
     burn-in windows, then one line a window) and the last one (converged) says so."""
     import numpy as np
-    import scipy.sparse as sp
 
     from ehdflow.numerics.solvers.bdf import time_average
-
-    class Decay:
-        nonnegative = slice(0, 0)
-
-        def evaluate(self, x, voltage, jacobian=True):
-            return x.copy(), (sp.csc_matrix(np.eye(1)) if jacobian else None)
-
-        def mass(self):
-            return np.ones(1)
-
-        def scales(self, voltage):
-            return np.ones(1)
-
-        def unknown_scales(self, voltage, x):
-            return np.ones(1)
+    from tests.test_time_average_precision import Decay
 
     rng = np.random.default_rng(1)
     values = iter(10.0 + rng.normal(0.0, 1.0, 20000))
