@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, replace
+from functools import cached_property
 
 import numpy as np
 
@@ -43,6 +44,11 @@ class TwoGridProblems:
 
     flow: object
     charge: object
+
+    @cached_property
+    def free_faces(self) -> tuple:
+        """(the charge grid's, the flow grid's) free faces (``grid_transfer.free_faces``), computed once."""
+        return free_faces(self.charge.tags.fluid), free_faces(self.flow.tags.fluid)
 
 
 def flow_grid_case(case):
@@ -74,9 +80,9 @@ def restricted_force(problems: TwoGridProblems, electric):
     """The Coulomb face force [N/m³] of a charge-grid ``electric`` result on the flow grid's faces."""
     g = problems.charge.grid
     source = face_coulomb_force(g, electric.phi, electric.charge)
-    free_src = free_faces(problems.charge.tags.fluid)
+    free_src, free_dst = problems.free_faces
     source = (np.where(free_src[0], source[0], 0.0), np.where(free_src[1], source[1], 0.0))
-    return restrict_face_force(g, source, problems.flow.grid, target_free=free_faces(problems.flow.tags.fluid))
+    return restrict_face_force(g, source, problems.flow.grid, target_free=free_dst)
 
 
 class _Flows:
@@ -93,11 +99,11 @@ class _Flows:
     def free(self, force, initial=None):
         return solve_steady_flow(self.problem.grid, self.rho, self.mu, face_force=force, initial=initial, **self.kw)
 
-    def blocked(self, force, g_start=None, initial=None):
-        """(G [Pa/m], the blocked FlowSolution); the secant starts at ``g_start`` from ``initial``."""
+    def blocked(self, force, g_start=None, initial=None, free=None):
+        """(G [Pa/m], the blocked FlowSolution); the secant starts at ``g_start`` from ``initial``, or (no
+        ``g_start``) at −Q₀/conductance from ``free``, the free flow of this force."""
         grid = self.problem.grid
         if g_start is None:
-            free = self.free(force, initial)
             return blocked_state(grid, self.rho, self.mu, free, self.conductance, face_force=force, **self.kw)
         # warm: the free flow of this force is not needed; Q₀ only scales the secant's stopping test
         start = solve_steady_flow(grid, self.rho, self.mu, face_force=force, pressure_gradient=g_start,
@@ -147,7 +153,7 @@ def two_grid_coupling(problems: TwoGridProblems, case, voltage: float, model, st
         first = model.solve(cp, case, voltage, state=state)
         force = restricted_force(problems, first)
         free = flows.free(force)
-        g, blocked = flows.blocked(force, initial=free)
+        g, blocked = flows.blocked(force, free=free)
         one_way = (flows.characteristic(free, g, blocked).blocked_pressure_rise, free.flow_rate)
         electric = {"free": first, "blocked": first}
     w = case.flow.coupling_relaxation
