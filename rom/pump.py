@@ -58,7 +58,8 @@ CHARACTERISTIC_CSV = "pump_characteristic.csv"
 RESPONSE_JSON = "pump_response.json"
 
 
-def _factor(mode: str, c: float) -> float:
+def calibration_factor(mode: str, c: float) -> float:
+    """The factor a simulated value is multiplied by under the scaling's ``factor_mode`` and its C_p or C_q."""
     return {"divide": 1.0 / c, "multiply": c, "none": 1.0}[mode]
 
 
@@ -387,7 +388,7 @@ def load_pump_file(path, key: str = "pump.table", curve_pairs: float = 0.0, extr
             raise CaseError(key, str(jpath), "an ehdflow pump_curve.json with 'scaling' and 'points'")
         try:
             pairs, mode = float(sc["pairs"]), sc["factor_mode"]
-            fp, fq = _factor(mode, float(sc["Cp"])), _factor(mode, float(sc["Cq"]))
+            fp, fq = calibration_factor(mode, float(sc["Cp"])), calibration_factor(mode, float(sc["Cq"]))
             V = np.array([p["voltage_kV"] for p in points], float)
             dp = np.array([p["pressure_per_pair_Pa"] for p in points], float) * fp
             q0 = np.array([p["flow_rate_per_pair_mL_min"] for p in points], float) * fq
@@ -479,7 +480,7 @@ def recalibrated(source, cp: float, cq: float, out_dir) -> Path:
     d = _read_json(src, "pump curve")
     sc = dict(d["scaling"])
     sc.update({"Cp": float(cp), "Cq": float(cq), "recalibrated_from": str(src)})
-    fp, fq = _factor(sc["factor_mode"], cp), _factor(sc["factor_mode"], cq)
+    fp, fq = calibration_factor(sc["factor_mode"], cp), calibration_factor(sc["factor_mode"], cq)
     series = sc.get("arrangement", "series") == "series"
     n_p, n_q = (sc["pairs"], 1) if series else (1, sc["pairs"])
     pts = []

@@ -41,6 +41,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from ehdflow.errors import CaseError
+from rom.pump import calibration_factor
 
 FORMAT = "ehdflow pump file"
 FORMAT_VERSION = 1
@@ -123,10 +124,6 @@ def _characteristic_tables(folder: Path, curve_json) -> tuple:
     return out, (f"{folder / 'pump_curve.json'} points" if out else None)
 
 
-def _factor(mode: str, c: float) -> float:
-    return {"divide": 1.0 / c, "multiply": c, "none": 1.0}[mode]
-
-
 def pump_file_document(simulated, measured, cal, fitted_against: str, fits: dict, sha256) -> tuple:
     """(pump-file dict or None, note) of a calibration: ``simulated`` the ehdflow pump_curve.csv, ``measured`` the
     measured CSV, ``cal`` the ``CalibrationResult``, ``fits`` the calibrated curve's fits, ``sha256(path)`` a
@@ -145,7 +142,7 @@ def _document(simulated: Path, measured: Path, cal, fitted_against: str, fits: d
     if pairs is None:
         return None, f"no pump file written: {pairs_from}"
     mode = cal.factor_mode
-    fp, fq = _factor(mode, cal.Cp.value), _factor(mode, cal.Cq.value)
+    fp, fq = calibration_factor(mode, cal.Cp.value), calibration_factor(mode, cal.Cq.value)
     n_p, n_q = (pairs, 1.0) if arrangement == "series" else (1.0, pairs)
     tables, char_from = _characteristic_tables(folder, curve_json)
     points = []
