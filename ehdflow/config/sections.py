@@ -2,14 +2,19 @@
 
 from __future__ import annotations
 
+import importlib.util
 from dataclasses import dataclass
 
 from ehdflow.config.schema import meta
+from ehdflow.errors import CaseError
 
 #: linear solvers of the potential solve (``[solver] linear_solver``; ehdflow.numerics.linear_solvers)
 LINEAR_SOLVERS = ("multigrid", "spsolve", "pyamg")
 #: kernel backends (``[solver] backend``; ehdflow.numerics.kernels.get_backend)
 BACKENDS = ("numba", "numpy")
+#: sparse direct solvers of the coupled Newton, time-stepping and stability solves (``[solver]
+#: direct_solver``; ehdflow.numerics.solvers.sparse)
+DIRECT_SOLVERS = ("auto", "superlu", "pardiso")
 
 
 @dataclass(frozen=True)
@@ -97,6 +102,16 @@ class SolverSection:
     nonlinear_tol: float = meta(1e-8, "", "relative potential change that ends a nonlinear iteration",
                                 lo=1e-14, hi=1e-1)
     max_nonlinear: int = meta(60, "", "nonlinear (Picard) iterations", lo=1, hi=10000)
+    direct_solver: str = meta("auto", choices=DIRECT_SOLVERS,
+                              doc="sparse LU of the coupled (two-way) Newton, BDF2 and stability solves: 'auto' "
+                                  "is SuperLU; 'pardiso' is MKL PARDISO (pip install ehdflow[pardiso]), which "
+                                  "reuses one symbolic analysis for every Jacobian and checks every answer's "
+                                  "residual, SuperLU taking over one that fails")
+
+    def __post_init__(self):
+        if self.direct_solver == "pardiso" and importlib.util.find_spec("pypardiso") is None:
+            raise CaseError("solver.direct_solver", "pardiso", "'auto' or 'superlu'",
+                            "pypardiso is not installed: pip install ehdflow[pardiso]")
 
 
 @dataclass(frozen=True)

@@ -115,9 +115,10 @@ class CoupledState:
 class CoupledPair:
     """The coupled pair cell of ``problem`` and ``case`` with the charge ``model`` (it must convect charge)."""
 
-    def __init__(self, problem, case, model, solver: str = "auto", stability: bool = True, average: bool = True,
+    def __init__(self, problem, case, model, solver: str | None = None, stability: bool = True, average: bool = True,
                  rel_ci: float | None = None, confidence: float | None = None, log=None):
         self.problem, self.case, self.model = problem, case, model
+        solver = case.solver.direct_solver if solver is None else solver   # None: the case's [solver] direct_solver
         self.solver, self.check_stability, self.average, self.log = solver, stability, average, log
         self.rel_ci, self.confidence = rel_ci, confidence      # None: the case's [pump] average_* keys
         self.memory = {b: [] for b in self.branches}

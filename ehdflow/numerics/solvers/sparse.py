@@ -6,10 +6,11 @@ matrix; ``factorize(A, solver, row_scale, col_scale)`` returns an object with
 
 - ``"superlu"``: scipy's SuperLU (always available);
 - ``"pardiso"``: Intel MKL PARDISO through the optional ``pypardiso`` package
-  (``pip install ehdflow[fast]``), multithreaded;
-- ``"auto"``: SuperLU. (On the shipped pair grid PARDISO factorises no faster on
-  two cores, 0.60 s against 0.53 s, and without iterative refinement its solves
-  of the saddle-point Jacobian were less accurate: ``benchmarks/bench_coupled.py``.)
+  (``pip install ehdflow[pardiso]``): the symbolic analysis of a sparsity pattern
+  is done once and reused by every later matrix of that pattern (``PardisoLU``),
+  and every answer is refined and checked by its residual, with SuperLU taking
+  over a factorisation whose answers fail it;
+- ``"auto"``: SuperLU (``benchmarks/bench_pardiso.py`` measures both).
 
 The ordering matters for SuperLU: the saddle-point flow block has zeros on
 its diagonal, so COLAMD column ordering with partial pivoting is used.
@@ -30,6 +31,7 @@ from __future__ import annotations
 
 import importlib.util
 import time
+import weakref
 
 import numpy as np
 import scipy.sparse as sp
@@ -39,28 +41,226 @@ import scipy.sparse.linalg as spla
 SOLVERS = ("auto", "superlu", "pardiso")
 
 
+#: the relative residual ‖b − A x‖∞ / ‖b‖∞ a PARDISO answer is refined to (SuperLU's answers on the
+#: equilibrated coupled Jacobians of the shipped pair have 2e-14 to 2e-12; ``benchmarks/bench_pardiso.py``)
+PARDISO_REFINE_TO = 1e-12
+#: refinement steps (one solve and one product each) before the residual is judged
+PARDISO_REFINE_STEPS = 3
+#: the relative residual above which a refined PARDISO answer is rejected: the matrix is then factorised
+#: by SuperLU, which answers from then on
+PARDISO_RESIDUAL = 1e-10
+#: PARDISO handles kept per matrix size (each holds one analysis and one set of numeric factors)
+PARDISO_HANDLES_PER_PATTERN = 3
+#: matrix sizes whose patterns and analyses are kept (least recently used dropped first)
+PARDISO_PATTERNS = 4
+
+
 def pardiso_available() -> bool:
     return importlib.util.find_spec("pypardiso") is not None
 
 
-class _Pardiso:
-    def __init__(self, A):
+class _PardisoHandle:
+    """One MKL PARDISO instance (pypardiso's ctypes wrapper) for real nonsymmetric matrices: METIS
+    ordering, scaling and weighted matching, pivot perturbation 1e-8, no internal refinement (PardisoLU
+    refines and checks); ``factor(M)`` runs phase 12 (analysis + numeric factorisation) the first time
+    and phase 22 (numeric only, on the analysed pattern) after; ``solve(M, b)`` phase 33."""
+
+    def __init__(self):
         import pypardiso
 
-        self.solver = pypardiso.PyPardisoSolver()
-        self.solver.set_phase(12)
-        self.A = A.tocsr()
-        self.solver.factorize(self.A)
+        self.solver = pypardiso.PyPardisoSolver(mtype=11)
+        iparm = self.solver.iparm
+        iparm[:] = 0
+        iparm[0] = 1          # the values below, not PARDISO's defaults
+        iparm[1] = 2          # METIS nested dissection
+        iparm[7] = 0          # no refinement inside PARDISO: PardisoLU refines, checking every step
+        iparm[9] = 6          # pivot perturbation 1e-6
+        iparm[10] = 1         # nonsymmetric scaling
+        iparm[12] = 1         # weighted matching
+        iparm[34] = 0         # one-based indices (pypardiso adds the one)
+        self.owner = None     # weakref to the PardisoLU using the factors
+        self.analysed = False
+        self.pooled = False
 
-    def solve(self, b):
-        x = self.solver.solve(self.A, np.asarray(b, dtype=float))
-        return x
+    def busy(self) -> bool:
+        return self.owner is not None and self.owner() is not None
 
-    def __del__(self):
+    def _call(self, phase, M, b):
+        self.solver.set_phase(phase)
+        return self.solver._call_pardiso(M, b)
+
+    def factor(self, M):
+        self._call(22 if self.analysed else 12, M, np.zeros((M.shape[0], 1)))
+        self.analysed = True
+
+    def solve(self, M, b):
+        return self._call(33, M, np.asfortranarray(b, dtype=float))
+
+    def free(self):
         try:
             self.solver.free_memory(everything=True)
-        except Exception:  # noqa: BLE001 - best effort at interpreter exit
+        except Exception:  # noqa: BLE001 - best effort (interpreter exit, library gone)
             pass
+
+
+class _Pattern:
+    """The union of the sparsity patterns of the matrices of one size factorised so far, and the PARDISO
+    handles analysed for it. (SciPy's sparse sums drop entries that come out exactly zero, so the Jacobians
+    of one system, all of one fixed pattern, reach the solver with patterns that differ by a few entries:
+    each is written into the union pattern, with explicit zeros, and reuses its analysis.)"""
+
+    def __init__(self, n, keys):
+        self.n, self.keys = n, keys
+        self.indices = (keys % n).astype(np.int32)
+        self.indptr = np.searchsorted(keys // n, np.arange(n + 1)).astype(np.int32)
+        self.handles = []
+
+    def positions(self, keys):
+        """Indices of ``keys`` in the pattern, or None if one is not in it."""
+        pos = np.searchsorted(self.keys, keys)
+        if pos.size and (pos[-1] >= self.keys.size or not np.array_equal(self.keys[np.minimum(pos, self.keys.size - 1)],
+                                                                          keys)):
+            return None
+        return pos
+
+    def embed(self, A, pos):
+        data = np.zeros(self.keys.size)
+        data[pos] = A.data
+        return sp.csr_matrix((data, self.indices, self.indptr), shape=A.shape)
+
+    def free_handle(self):
+        for h in self.handles:
+            if not h.busy():
+                return h
+        h = _PardisoHandle()
+        if len(self.handles) < PARDISO_HANDLES_PER_PATTERN:
+            self.handles.append(h)
+            h.pooled = True
+        return h
+
+    def drop(self):
+        """Forget the handles (free the idle ones; a busy one is freed by its owner)."""
+        for h in self.handles:
+            h.pooled = False
+            if not h.busy():
+                h.free()
+        self.handles = []
+
+
+#: matrix size -> _Pattern (insertion order = least recently used first)
+_PARDISO_POOL: dict = {}
+PARDISO_STATS = {"analyses": 0, "reused_analyses": 0, "fallbacks": 0}
+
+
+def _pardiso_pattern(A):
+    """(pattern, positions of A's entries in it): the pooled pattern of A's size if it holds A's entries,
+    else a new one, the union of it and A's."""
+    n = A.shape[0]
+    keys = np.repeat(np.arange(n, dtype=np.int64), np.diff(A.indptr)) * n + A.indices
+    pat = _PARDISO_POOL.pop(n, None)
+    pos = pat.positions(keys) if pat is not None else None
+    if pos is None:
+        union = keys if pat is None else np.union1d(pat.keys, keys)
+        if pat is not None:
+            pat.drop()
+        pat = _Pattern(n, union)
+        pos = pat.positions(keys)
+    _PARDISO_POOL[n] = pat                      # most recently used last
+    while len(_PARDISO_POOL) > PARDISO_PATTERNS:
+        _PARDISO_POOL.pop(next(iter(_PARDISO_POOL))).drop()
+    return pat, pos
+
+
+class PardisoLU:
+    """PARDISO factors of ``A`` with ``.solve(b)``, reusing the symbolic analysis of the earlier matrices of
+    its size whose pattern holds its entries (a Newton or BDF2 run factorises matrices of one fixed pattern).
+
+    Every answer is refined (x += A⁻¹(b − A x) with the same factors) until its relative residual is at
+    most ``PARDISO_REFINE_TO``, a step no longer halves it, or ``PARDISO_REFINE_STEPS`` steps are done;
+    if it then exceeds
+    ``PARDISO_RESIDUAL`` the matrix is factorised by SuperLU, which answers from then on
+    (``fallback`` is True, ``PARDISO_STATS["fallbacks"]`` counts it)."""
+
+    def __init__(self, A):
+        self.fallback = self.handle = None
+        if np.iscomplexobj(A.data if sp.issparse(A) else A):
+            self.fallback = lu(sp.csc_matrix(A))   # real PARDISO only (mtype 11): SuperLU factorises complex
+            return
+        self.A = sp.csr_matrix(A, dtype=float, copy=True)
+        self.A.sum_duplicates()
+        self.A.sort_indices()
+        pattern, pos = _pardiso_pattern(self.A)
+        self.M = pattern.embed(self.A, pos)         # A in the pooled pattern (explicit zeros added)
+        self.handle = pattern.free_handle()
+        PARDISO_STATS["reused_analyses" if self.handle.analysed else "analyses"] += 1
+        self.handle.owner = weakref.ref(self)
+        try:
+            self.handle.factor(self.M)
+        except Exception:  # noqa: BLE001 - a PARDISO error code (singular, out of memory): SuperLU decides
+            self._fall_back()
+
+    def _fall_back(self):
+        PARDISO_STATS["fallbacks"] += 1
+        PARDISO_STATS["last_fallback_residual"] = getattr(self, "last_residual", None)
+        self.fallback = lu(self.A)
+
+    def _pardiso_solve(self, b):
+        return self.handle.solve(self.M, b)
+
+    def relative_residual(self, x, b) -> float:
+        """‖b − A x‖∞ / ‖b‖∞ of an answer x (0 for b = 0 = x, inf if not finite)."""
+        return self._relative(b, b - self.A @ x)
+
+    @staticmethod
+    def _relative(b, r) -> float:
+        e, d = np.max(np.abs(r), initial=0.0), np.max(np.abs(b), initial=0.0)
+        if not np.isfinite(e):
+            return float("inf")
+        return float(e / d) if d > 0 else (0.0 if e == 0 else float("inf"))
+
+    def solve(self, b):
+        b = np.asarray(b)
+        if np.iscomplexobj(b) and self.fallback is None:
+            return self.solve(b.real) + 1j * self.solve(b.imag)
+        b = b.astype(float, copy=False)
+        if self.fallback is None:
+            x = self._refined(b)
+            if x is not None:
+                return x
+            self._fall_back()
+        return self.fallback.solve(b)
+
+    def solve_unrefined(self, b):
+        """PARDISO's answer as it comes, neither refined nor checked: the preconditioner of a Krylov solve,
+        which checks its own true residual (SuperLU's once a solve has failed the check)."""
+        if self.fallback is not None:
+            return self.fallback.solve(b)
+        b = np.asarray(b)
+        if np.iscomplexobj(b):
+            return self.solve_unrefined(b.real) + 1j * self.solve_unrefined(b.imag)
+        return np.asarray(self._pardiso_solve(b.astype(float, copy=False)), dtype=float).reshape(b.shape)
+
+    def _refined(self, b):
+        """PARDISO's answer refined up to ``PARDISO_REFINE_STEPS`` times; None if it fails the check."""
+        try:
+            x = np.asarray(self._pardiso_solve(b), dtype=float).reshape(b.shape)
+            err, previous = self.relative_residual(x, b), np.inf
+            for _ in range(PARDISO_REFINE_STEPS):
+                if err <= PARDISO_REFINE_TO or not err < 0.5 * previous:
+                    break                            # refined, stagnating, or not finite
+                x_new = x + np.asarray(self._pardiso_solve(b - self.A @ x), dtype=float).reshape(b.shape)
+                previous, err_new = err, self.relative_residual(x_new, b)
+                if err_new < err:
+                    x, err = x_new, err_new
+        except Exception:  # noqa: BLE001 - a PARDISO error code: SuperLU decides
+            return None
+        self.last_residual = err
+        return x if err <= PARDISO_RESIDUAL else None
+
+    def __del__(self):
+        h = getattr(self, "handle", None)
+        if h is not None and not h.pooled:
+            h.free()
 
 
 def resolve(solver: str) -> str:
@@ -90,7 +290,7 @@ def lu(A):
 
 
 #: name -> factorisation (a callable of a sparse matrix returning an object with ``.solve(b)``)
-_DIRECT = {"superlu": lu, "pardiso": _Pardiso}
+_DIRECT = {"superlu": lu, "pardiso": PardisoLU}
 
 
 def solver_names() -> tuple:
@@ -177,13 +377,17 @@ class ReusedFactorisation:
         if bnorm == 0.0:
             return np.zeros_like(b)
         A = sp.csr_matrix(A)
-        y0 = f.lu.solve(bs)                       # the old factors' direct answer as the initial guess
+        psolve = getattr(f.lu, "solve_unrefined", f.lu.solve)   # PARDISO: no refinement inside the Krylov loop
         if not np.all(np.isfinite(bs)):
             return None                           # the direct solve on fresh factors reports it
+        try:
+            y0 = psolve(bs)                       # the old factors' direct answer as the initial guess
+        except Exception:  # noqa: BLE001 - a PARDISO error code on the old factors: factorise afresh
+            return None
         # aim at half the accepted residual, as the scipy GMRES this replaces did: Newton and pseudo-time
         # steps solved just at their forcing tolerance converged less well (a coarse blocked branch
         # stalled at 2.83 kV that converges with the margin)
-        y, its, res = fgmres(lambda y: r * (A @ (c * y)), f.lu.solve, bs, y0, 0.5 * rtol * bnorm, self.max_krylov)
+        y, its, res = fgmres(lambda y: r * (A @ (c * y)), psolve, bs, y0, 0.5 * rtol * bnorm, self.max_krylov)
         self.krylov_iterations += its
         return c * y if res <= rtol * bnorm else None
 
