@@ -149,3 +149,14 @@ def test_coupled_steady_states_with_pardiso_equal_superlus():
         scale = [pair.system.unknown_scales(1e3, x) for x in states[solver]]
     for xs, xp, c in zip(states["superlu"], states["pardiso"], scale):
         assert np.max(np.abs(xp - xs) / c) <= 1e-7 * np.max(np.abs(xs) / c)
+
+
+def test_complex_matrices_go_to_superlu_and_complex_right_hand_sides_keep_their_imaginary_part():
+    """The shift-invert eigenvalue search factorises complex shifted matrices: PARDISO (real only) hands
+    them to SuperLU, and a complex right-hand side is solved whole (no cast to real)."""
+    M, b = _saddle(seed=11)
+    C = (M + 0.5j * sp.eye(M.shape[0])).tocsc()
+    f = sparse.PardisoLU(C)
+    assert f.fallback is not None
+    x = f.solve(b + 2j * b)
+    np.testing.assert_allclose(C @ x, b + 2j * b, rtol=0, atol=1e-10 * np.max(np.abs(b)))

@@ -50,13 +50,15 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
-STATUSES = ("converged", "imprecise", "drifting", "too_short")
+#: statuses of one estimate; "inconsistent" only of a pooled one (``pool_estimates``)
+STATUSES = ("converged", "imprecise", "drifting", "too_short", "inconsistent")
 MIN_BATCHES = 10        # Schmeiser (1982): 10-30 batches
 MAX_BATCHES = 30
 TAU_FACTOR = 3.0        # a batch of 1 + 3 (τ − 1) units, τ the integrated autocorrelation time of the unit means
 RANGE_FRACTION = 0.5    # of the target half-width: every unit mean within it gives a bound (method "range")
 MIN_UNITS = 20         # unit means an integrated autocorrelation time is estimated from, at the least
 LAG1_LEVEL = 0.05       # one-sided level of the lag-1 independence test of the batch means
+CONSISTENCY_LEVEL = 0.01  # level of Cochran's Q test that pooled trajectories share one mean
 
 
 @dataclass(frozen=True)
@@ -251,6 +253,101 @@ def estimate_mean(y, confidence: float = 0.95, rel_target: float = 0.05, unit: i
         status = "imprecise"
     return MeanEstimate(mean, half, confidence, status, d, used.size, b, m * unit, min(n_eff, float(used.size)),
                         half95, _lag1(zd), p, edge)
+
+
+@dataclass(frozen=True)
+class PooledEstimate:
+    """The mean of independent trajectories' estimates of one mean (``pool_estimates``).
+
+    ``method``: "pooled_batch_means" (length weights, the trajectories' batch-means standard errors,
+    Student t with Welch–Satterthwaite's degrees of freedom) or "between_trajectories" (the spread of the
+    trajectory means, Student t with N − 1: when the trajectories disagree beyond their own intervals or one
+    has no standard error); ``consistency_p``: p-value of Cochran's Q (χ² with N − 1 degrees of freedom) that
+    the trajectories estimate the same mean."""
+
+    mean: float
+    half_width: float
+    half_width_95: float
+    confidence: float
+    status: str
+    trajectories: int
+    consistency_p: float
+    method: str
+    dof: float
+
+    @property
+    def converged(self) -> bool:
+        return self.status == "converged"
+
+
+def pool_estimates(means, half_widths, batches, statuses, confidence: float = 0.95, rel_target: float = 0.05,
+                   methods=None, lengths=None) -> PooledEstimate:
+    """Pool the estimates (mean, half-width at ``confidence``, batches, status) of N independent trajectories
+    of one stationary process into one mean and interval at ``confidence``.
+
+    Each trajectory's standard error is s_i = h_i / t_{(1+c)/2, b_i−1}; the pooled mean weighs each by its
+    share of ``lengths`` (the observations it averaged; equal weights without): m = Σ w_i m_i, standard error
+    (Σ w_i² s_i²)^½ with Welch–Satterthwaite's degrees of freedom. (Weights 1/s_i² from estimated s_i favour
+    the trajectories whose spread happened to come out small: the interval covered 90 of 100 AR(1) seeds at
+    95 % with them, 92–94 with these.) Cochran's Q = Σ (m_i − m̂)²/s_i² (m̂ the 1/s_i²-weighted mean)
+    tests that the trajectories share one mean (χ²_{N−1}); below ``CONSISTENCY_LEVEL`` (1 %) they do not (two
+    attractors, or a run not yet stationary): the status is ``inconsistent`` and the interval the larger of
+    that one and the spread of the trajectory means, t_{N−1} sd(m_i)/√N. A trajectory without a batch-means
+    standard error (too short, or a deterministic "range" bound) leaves only that spread (N ≥ 3). The status
+    is ``drifting`` if one trajectory drifts, ``too_short`` if one is too short and the spread cannot stand in,
+    else ``converged`` when the half-width is at most ``rel_target``·|mean|, else ``imprecise``."""
+    m = np.asarray(means, float)
+    h = np.asarray(half_widths, float)
+    b = np.asarray(batches, float)
+    statuses = list(statuses)
+    methods = list(methods) if methods is not None else ["batch_means"] * m.size
+    n = m.size
+    if n == 0:
+        raise ValueError("pool_estimates needs at least one trajectory")
+    if not 0.0 < confidence < 1.0:
+        raise ValueError(f"confidence {confidence!r}: must lie in (0, 1)")
+    q_t = lambda c, dof: float(stats.t.ppf(0.5 + c / 2.0, dof))  # noqa: E731
+    with_se = np.array([methods[i] == "batch_means" and b[i] >= 2 and np.isfinite(h[i]) and h[i] > 0
+                        for i in range(n)])
+    nan = float("nan")
+    p, dof, method = nan, nan, "pooled_batch_means"
+    half = half95 = float("inf")
+    wl = np.ones(n) if lengths is None else np.asarray(lengths, float)
+    wl = wl / np.sum(wl)
+    if with_se.all():
+        se_i = h / np.array([q_t(confidence, bi - 1) for bi in b])
+        mean = float(np.sum(wl * m))
+        v = (wl * se_i) ** 2
+        se = float(np.sqrt(np.sum(v)))
+        dof = float(np.sum(v) ** 2 / np.sum(v ** 2 / (b - 1)))         # Welch–Satterthwaite
+        half, half95 = q_t(confidence, dof) * se, q_t(0.95, dof) * se
+        if n >= 2:
+            w = 1.0 / se_i ** 2
+            mw = float(np.sum(w * m) / np.sum(w))
+            p = float(stats.chi2.sf(float(np.sum(w * (m - mw) ** 2)), n - 1))
+    else:
+        mean = float(np.mean(m))
+    inconsistent = bool(np.isfinite(p) and p < CONSISTENCY_LEVEL)
+    between = n >= 3 or (n == 2 and with_se.all())
+    if between and (not with_se.all() or inconsistent):
+        sd = float(np.std(m, ddof=1)) / math.sqrt(n)
+        hb, hb95 = q_t(confidence, n - 1) * sd, q_t(0.95, n - 1) * sd
+        if not with_se.all():
+            mean, half, half95, dof, method = float(np.mean(m)), hb, hb95, float(n - 1), "between_trajectories"
+        elif hb > half:
+            half, half95, dof, method = hb, hb95, float(n - 1), "between_trajectories"
+    target = rel_target * abs(mean)
+    if "drifting" in statuses:
+        status = "drifting"
+    elif inconsistent:
+        status = "inconsistent"
+    elif not np.isfinite(half):
+        status = "too_short"
+    elif "too_short" in statuses and n < 3:
+        status = "too_short"
+    else:
+        status = "converged" if half <= target else "imprecise"
+    return PooledEstimate(mean, float(half), float(half95), confidence, status, n, p, method, dof)
 
 
 def naive_interval(y, confidence: float = 0.95) -> float:

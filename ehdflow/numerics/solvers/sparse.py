@@ -220,11 +220,10 @@ class PardisoLU:
 
     def solve(self, b):
         b = np.asarray(b)
-        if np.iscomplexobj(b) and self.fallback is None:
-            return self.solve(b.real) + 1j * self.solve(b.imag)
-        b = b.astype(float, copy=False)
         if self.fallback is None:
-            x = self._refined(b)
+            if np.iscomplexobj(b):
+                return self.solve(b.real) + 1j * self.solve(b.imag)
+            x = self._refined(b.astype(float, copy=False))
             if x is not None:
                 return x
             self._fall_back()
