@@ -54,6 +54,12 @@ class PumpSection:
                                        lo=1e-4, hi=0.5)
     average_confidence: float = meta(0.95, "", "confidence level of the interval of a time-averaged mean "
                                      "(batch means, Student t; docs/coupled.md)", lo=0.5, hi=0.999)
+    average_trajectories: int = meta(1, "", "independent trajectories a time-averaged state's mean is pooled "
+                                     "from (perturbed starts, each run to average_rel_interval·√N, pooled with "
+                                     "length weights and a consistency test; docs/coupled.md)", lo=1, hi=64)
+    average_workers: int = meta(0, "", "local processes that run the trajectories of a time-averaged state "
+                                "(0: one after another in the solving process); how the work runs, not what "
+                                "it computes: not part of a point's input hash", lo=0, hi=64)
     breakdown_margin: float = meta(1.2, "", "required breakdown margin; rows below it are marked", lo=0.0,
                                    hi=100.0, lo_open=True)
 

@@ -40,6 +40,7 @@ from ehdflow.errors import ConvergenceError
 from ehdflow.numerics.solvers.bdf import time_average
 from ehdflow.numerics.solvers.continuation import clipped, geometric_ramp, parameter_tangent, secant
 from ehdflow.numerics.solvers.eigen import Stability, leading_eigenvalues, oscillation_Hz
+from ehdflow.numerics.solvers.ensemble import EnsembleExecution, ensemble_average, perturbed_starts
 from ehdflow.numerics.solvers.newton import NewtonInfo, newton_steady, scaled_norm
 from ehdflow.numerics.solvers.sparse import ReusedFactorisation
 
@@ -116,8 +117,9 @@ class CoupledPair:
     """The coupled pair cell of ``problem`` and ``case`` with the charge ``model`` (it must convect charge)."""
 
     def __init__(self, problem, case, model, solver: str | None = None, stability: bool = True, average: bool = True,
-                 rel_ci: float | None = None, confidence: float | None = None, log=None):
+                 rel_ci: float | None = None, confidence: float | None = None, log=None, execution=None):
         self.problem, self.case, self.model = problem, case, model
+        self.execution = execution        # where an ensemble's trajectories run (None: [pump] average_workers)
         solver = case.solver.direct_solver if solver is None else solver   # None: the case's [solver] direct_solver
         self.solver, self.check_stability, self.average, self.log = solver, stability, average, log
         self.rel_ci, self.confidence = rel_ci, confidence      # None: the case's [pump] average_* keys
@@ -542,9 +544,30 @@ class CoupledPair:
         log = (lambda m: self.log(f"    {branch} {voltage / KV:.4g} kV, time average of {unit}: {m.strip()}")) \
             if self.log else None
         rel, conf = self.precision
+        dt_max = 1.0 / (STEPS_PER_PERIOD * fastest) if fastest > 0 else tt / 4.0
+        n = getattr(getattr(self.case, "pump", None), "average_trajectories", 1)
+        if n > 1:
+            return self._ensemble(branch, voltage, x0, modes, n, dt, window, rel, conf, dt_max, log)
         avg, xe, _ = time_average(sysm, voltage, x0, self.observe(branch), dt, window, rel_ci=rel, confidence=conf,
                                   solver=self.solver, log=log, extras=lambda y: power_balance(sysm, y, voltage),
-                                  dt_max=1.0 / (STEPS_PER_PERIOD * fastest) if fastest > 0 else tt / 4.0)
+                                  dt_max=dt_max)
+        return avg, xe
+
+    def _ensemble(self, branch, voltage, x0, modes, n, dt, window, rel, conf, dt_max, log):
+        """The time average pooled from ``n`` trajectories (``numerics.solvers.ensemble``): the first from
+        ``x0``, the others with the growing ``modes`` at random phases and the charge perturbed by 1 %, run where
+        ``self.execution`` says (default: the case's ``[pump] average_workers`` local processes)."""
+        sysm = self.system
+        starts = perturbed_starts(x0, n, sysm.unknown_scales(voltage, x0), sysm.nonnegative, modes,
+                                  seed=int(round(voltage)))
+        for x in starts:
+            clipped(x, sysm.nonnegative)
+        execution = getattr(self, "execution", None) or EnsembleExecution(workers=self.case.pump.average_workers)
+        args = {"case": self.case, "refine_extra": self.problem.refine_extra, "voltage": voltage,
+                "branch": branch, "closure": self.closure(branch, voltage)}
+        avg, _, xe = ensemble_average(trajectory_system, args, starts, voltage, dt, window, rel_ci=rel,
+                                      confidence=conf, dt_max=dt_max, solver=self.solver, execution=execution,
+                                      key=self.case.input_hash() + branch, log=log)
         return avg, xe
 
     def steady_free_and_blocked(self, voltage) -> tuple:
@@ -572,3 +595,16 @@ class CoupledPair:
             if branch == "free":
                 self._q0 = st.flow_rate
         return out
+
+
+def trajectory_system(case, refine_extra: int, voltage: float, branch: str, closure: tuple):
+    """(system, observe, extras) of ``branch`` of the case's pair cell at ``voltage`` [V] with ``closure``:
+    what a trajectory of an ensemble time average integrates in a worker process
+    (``numerics.solvers.ensemble``)."""
+    from ehdflow.domain.problem import build_problem
+    from ehdflow.electric.registry import get_model
+
+    pair = CoupledPair(build_problem(case, refine_extra), case, get_model(case.electric.model), stability=False)
+    sysm = pair.system_at(voltage)
+    sysm.set_closure(*closure)
+    return sysm, pair.observe(branch), lambda y: power_balance(sysm, y, voltage)

@@ -293,7 +293,9 @@ def pool_estimates(means, half_widths, batches, statuses, confidence: float = 0.
     tests that the trajectories share one mean (χ²_{N−1}); below ``CONSISTENCY_LEVEL`` (1 %) they do not (two
     attractors, or a run not yet stationary): the status is ``inconsistent`` and the interval the larger of
     that one and the spread of the trajectory means, t_{N−1} sd(m_i)/√N. A trajectory without a batch-means
-    standard error (too short, or a deterministic "range" bound) leaves only that spread (N ≥ 3). The status
+    standard error (too short, or a deterministic "range" bound) leaves only that spread (N ≥ 3); when every
+    trajectory has a "range" bound (steady or periodic runs) the pool's is the widest plus the largest distance
+    of a trajectory mean from the pooled one (method "range"). The status
     is ``drifting`` if one trajectory drifts, ``too_short`` if one is too short and the spread cannot stand in,
     else ``converged`` when the half-width is at most ``rel_target``·|mean|, else ``imprecise``."""
     m = np.asarray(means, float)
@@ -327,8 +329,13 @@ def pool_estimates(means, half_widths, batches, statuses, confidence: float = 0.
             p = float(stats.chi2.sf(float(np.sum(w * (m - mw) ** 2)), n - 1))
     else:
         mean = float(np.mean(m))
+    if all(mt == "range" for mt in methods) and np.all(np.isfinite(h)):
+        # deterministic bounds (steady or periodic trajectories): the widest bound plus the spread about the mean
+        mean = float(np.sum(wl * m))
+        half = half95 = float(np.max(h) + np.max(np.abs(m - mean)))
+        method = "range"
     inconsistent = bool(np.isfinite(p) and p < CONSISTENCY_LEVEL)
-    between = n >= 3 or (n == 2 and with_se.all())
+    between = (n >= 3 or (n == 2 and with_se.all())) and method != "range"
     if between and (not with_se.all() or inconsistent):
         sd = float(np.std(m, ddof=1)) / math.sqrt(n)
         hb, hb95 = q_t(confidence, n - 1) * sd, q_t(0.95, n - 1) * sd

@@ -95,8 +95,9 @@ def point_record(case, problem, pt, voltage) -> dict:
 def point_inputs_hash(case) -> str:
     """Hash of what a pair pump point depends on: the configuration without [case], [pump] and [load]
     (labels, the sweep range, the pair-to-pump scaling and the load do not change a point) but with the
-    points of the characteristic (``pump.characteristic_points``) and the precision of its time averages
-    (``pump.average_rel_interval``, ``pump.average_confidence``), plus the version."""
+    points of the characteristic (``pump.characteristic_points``), the precision of its time averages
+    (``pump.average_rel_interval``, ``pump.average_confidence``) and, above one, the trajectories they pool
+    (``pump.average_trajectories``), plus the version."""
     from ehdflow._version import __version__
 
     cfg = case.to_dict()
@@ -105,6 +106,8 @@ def point_inputs_hash(case) -> str:
     cfg.pop("load", None)
     cfg["characteristic_points"] = case.pump.characteristic_points
     cfg["average_precision"] = [case.pump.average_rel_interval, case.pump.average_confidence]
+    if case.pump.average_trajectories > 1:                # one trajectory keeps the hashes of earlier versions
+        cfg["average_trajectories"] = case.pump.average_trajectories
     return task_key(cfg, __version__)
 
 
@@ -309,8 +312,8 @@ def coupling_columns(rec) -> dict:
 def _average_columns(sample, depth) -> dict:
     """A time-averaged state's RMS, 95 % half-width of its mean and half-width at its stated confidence
     (``<unit>_ci``, ``average_confidence``), in the unit of its averaged quantity (the free state's flow per
-    pair [mL/min], the others' pressure rise per pair [Pa]), its window [s], status, burn-in [s] and
-    effective samples."""
+    pair [mL/min], the others' pressure rise per pair [Pa]), its window [s], status, burn-in [s], effective
+    samples and the trajectories pooled."""
     if "average_rms" not in sample:
         return {}
     if sample["branch"] == "free":
@@ -323,4 +326,5 @@ def _average_columns(sample, depth) -> dict:
             "average_window_s": sample["average_window_s"], "average_converged": sample["average_converged"],
             "average_status": sample.get("average_status", "converged" if sample["average_converged"] else ""),
             "average_burn_in_s": sample.get("average_burn_in_s"),
-            "average_effective_samples": sample.get("average_effective_samples")}
+            "average_effective_samples": sample.get("average_effective_samples"),
+            "average_trajectories": sample.get("average_trajectories", 1)}

@@ -64,7 +64,8 @@ def characteristic_rows(case, rows) -> list[dict]:
                 "current_per_pair_uA": c["current_per_pair_uA"], "electrical_power_per_pair_W": p_el,
                 "hydraulic_power_per_pair_W": p_h, "efficiency": p_h / p_el if p_el > 0 else float("nan"),
                 # a time-averaged state: the RMS and 95 % half-width of its averaged quantity (Q for free, Δp else),
-                # the half-width at the stated confidence, the status, burn-in [s] and effective samples
+                # the half-width at the stated confidence, the status, burn-in [s], effective samples and
+                # the trajectories pooled
                 "average_rms": c.get("flow_rate_per_pair_mL_min_rms", c.get("pressure_rise_per_pair_Pa_rms", "")),
                 "average_ci95": c.get("flow_rate_per_pair_mL_min_ci95", c.get("pressure_rise_per_pair_Pa_ci95", "")),
                 "average_ci": c.get("flow_rate_per_pair_mL_min_ci", c.get("pressure_rise_per_pair_Pa_ci", "")),
@@ -72,6 +73,7 @@ def characteristic_rows(case, rows) -> list[dict]:
                 "average_status": c.get("average_status", ""),
                 "average_burn_in_s": c.get("average_burn_in_s", ""),
                 "average_effective_samples": c.get("average_effective_samples", ""),
+                "average_trajectories": c.get("average_trajectories", ""),
             })
     return out
 

@@ -146,7 +146,9 @@ def _sample(branch, flow_rate, pressure_rise, power, current, flow_state, averag
     A time-averaged state (``average``, a ``numerics.solvers.bdf.TimeAverage`` of its Q for the free state
     and its Δp otherwise) adds the RMS fluctuation, the 95 % half-width of the mean, the half-width at the
     stated confidence (``average_ci``, ``average_confidence``), the window [s], the status of the estimate
-    (converged, imprecise, drifting, too_short), its burn-in [s], effective samples and batches."""
+    (converged, imprecise, drifting, too_short, inconsistent), its burn-in [s], effective samples, batches and
+    the trajectories pooled (with more than one: their means, the p-value that they share one mean and the
+    interval's method)."""
     out = {"branch": branch, "flow_rate_m2_s": float(flow_rate), "pressure_rise_Pa": float(pressure_rise),
            "electrical_power_W_m": float(power), "current_A_m": float(current), "flow_state": flow_state}
     if average is not None:
@@ -156,7 +158,12 @@ def _sample(branch, flow_rate, pressure_rise, power, current, flow_state, averag
                     "average_ci": float(average.ci), "average_confidence": float(average.confidence),
                     "average_status": average.status, "average_burn_in_s": float(average.burn_in_s),
                     "average_effective_samples": float(average.effective_samples),
-                    "average_batches": int(average.batches)})
+                    "average_batches": int(average.batches),
+                    "average_trajectories": int(getattr(average, "trajectories", 1))})
+        if getattr(average, "trajectories", 1) > 1:
+            out.update({"average_trajectory_means": [float(m) for m in average.trajectory_means],
+                        "average_consistency_p": float(average.consistency_p),
+                        "average_interval_method": average.interval_method})
     return out
 
 

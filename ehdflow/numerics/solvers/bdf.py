@@ -256,8 +256,14 @@ class TimeAverage:
     effective_samples: float = float("nan")
     batches: int = 0
     rel_target: float = float("nan")
-    #: "batch_means" (a confidence interval) or "range" (a deterministic bound; ``output_analysis``)
+    #: "batch_means" (a confidence interval) or "range" (a deterministic bound; ``output_analysis``); an
+    #: ensemble's "pooled_batch_means" or "between_trajectories" (``output_analysis.pool_estimates``)
     interval_method: str = "batch_means"
+    #: independent trajectories pooled (``numerics.solvers.ensemble``), their means, and the p-value that
+    #: they share one mean (Cochran's Q; nan for one trajectory)
+    trajectories: int = 1
+    trajectory_means: tuple = ()
+    consistency_p: float = float("nan")
 
     def as_dict(self, name: str) -> dict:
         return {f"{name}_mean": self.mean, f"{name}_rms": self.rms, f"{name}_ci95": self.ci95,
@@ -266,7 +272,9 @@ class TimeAverage:
                 "average_converged": self.converged, "average_status": self.status,
                 "average_burn_in_s": self.burn_in_s, "average_effective_samples": self.effective_samples,
                 "average_batches": self.batches, "average_rel_target": self.rel_target,
-                "average_interval_method": self.interval_method}
+                "average_interval_method": self.interval_method, "average_trajectories": self.trajectories,
+                "average_trajectory_means": list(self.trajectory_means),
+                "average_consistency_p": self.consistency_p}
 
 
 def batch_interval(window_means, confidence: float = 0.95) -> float:
