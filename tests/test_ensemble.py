@@ -40,7 +40,7 @@ def test_the_pooled_interval_covers_the_true_mean_at_its_stated_rate():
         ratios.append(pe.half_width / np.median([e.half_width for e in est]))
     assert covered >= 90
     assert 0.35 <= np.median(ratios) <= 0.65                 # 1/√4 = 0.5
-    assert methods.count("pooled_batch_means") >= 95         # Cochran's Q at 1 %: few false alarms
+    assert methods.count("pooled_batch_means") >= 95         # Welch's test at 1 %: few false alarms
 
 
 def test_one_trajectory_pools_to_itself():
@@ -67,9 +67,9 @@ def test_a_drifting_trajectory_makes_the_pool_drifting():
 
 
 def test_deterministic_bounds_pool_to_the_widest_plus_the_spread():
-    pe = pool_estimates([10.0, 10.2], [0.1, 0.05], [0, 0], ["converged"] * 2, methods=["range"] * 2)
+    pe = pool_estimates([10.0, 10.2], [0.15, 0.1], [0, 0], ["converged"] * 2, methods=["range"] * 2)
     assert pe.method == "range" and pe.mean == pytest.approx(10.1)
-    assert pe.half_width == pytest.approx(0.1 + 0.1) and pe.status == "converged"
+    assert pe.half_width == pytest.approx(0.15 + 0.1) and pe.status == "converged"
 
 
 def test_trajectories_without_a_standard_error_fall_back_to_their_spread():
@@ -124,7 +124,7 @@ def _ensemble(n, rel_ci, workers=0, cache_dir=None, log=None):
 
 def test_an_ensemble_of_chaotic_trajectories_agrees_with_one_long_run_within_the_intervals(tmp_path):
     """Four trajectories of Lorenz's z pooled against one trajectory run to the same precision: the means agree
-    within the combined half-widths, the trajectories are consistent (Cochran's Q), both are converged, and
+    within the combined half-widths, the trajectories are consistent (Welch's test), both are converged, and
     the pool is the length-weighted mean of its parts."""
     long_run, _, _ = time_average(Lorenz(), 0.0, LORENZ_START, lambda y: float(y[2]), LORENZ["dt"],
                                   LORENZ["window"], rel_ci=0.03, dt_max=LORENZ["dt_max"], rtol_time=1e-3)
@@ -195,3 +195,70 @@ def test_the_pair_pools_its_trajectories_and_a_stable_state_averages_to_its_stea
     assert point_inputs_hash(one) != point_inputs_hash(case)
     assert point_inputs_hash(case) == point_inputs_hash(load_case(CASE, COARSE + ["pump.average_trajectories=2",
                                                                                   "pump.average_workers=2"]))
+
+
+@pytest.mark.parametrize("k", [4, 16, 64])
+def test_the_consistency_test_keeps_its_level_with_few_batches_per_trajectory(k):
+    """k consistent trajectories of 10 batch means each (their standard errors estimated from those 10):
+    Welch's test rejects at most 3 % of 2000 sets at its 1 % level (measured 0.6, 1.7, 2.7 %; Cochran's Q
+    against χ² rejected 3, 9 and 24 %), and finds one trajectory 2.5 σ of a sample (7.9 standard errors) away
+    in at least 3 of 4 sets."""
+    from ehdflow.numerics.output_analysis import CONSISTENCY_LEVEL, welch_consistency
+
+    rng = np.random.default_rng(k)
+    z = rng.standard_normal((2000, k, 10))
+    m, se = z.mean(axis=2), z.std(axis=2, ddof=1) / np.sqrt(10)
+    rejected = np.mean([welch_consistency(m[i], se[i], np.full(k, 9.0)) < CONSISTENCY_LEVEL for i in range(2000)])
+    assert rejected <= 0.03
+    shifted = m.copy()
+    shifted[:, 0] += 2.5
+    power = np.mean([welch_consistency(shifted[i], se[i], np.full(k, 9.0)) < CONSISTENCY_LEVEL
+                     for i in range(200)])
+    assert power >= 0.75
+
+
+def test_mixed_bounds_and_batch_means_pool_to_an_interval_no_narrower_than_the_parts_allow():
+    """A settled ("range") and a fluctuating trajectory: the interval combines both (not the spread of three
+    means that happen to lie close), and two that disagree are inconsistent."""
+    pe = pool_estimates([10.0, 10.01, 10.02], [0.01, 0.2, 0.2], [0, 20, 20], ["converged"] * 3,
+                        methods=["range", "batch_means", "batch_means"])
+    # equal weights: (Σ wᵢ² hᵢ²)^½ = √(0.01² + 2·0.2²)/3 ≈ 0.094, not t sd(m)/√3 = 0.025 of three close means
+    assert pe.half_width >= 0.9 * np.sqrt(0.01 ** 2 + 2 * 0.2 ** 2) / 3 and pe.method == "pooled_batch_means"
+    two = pool_estimates([10.0, 10.1], [0.01, 0.2], [0, 20], ["converged"] * 2, methods=["range", "batch_means"])
+    assert np.isfinite(two.half_width) and two.status in ("converged", "imprecise")
+    far = pool_estimates([10.0, 12.0], [0.01, 0.2], [0, 20], ["converged"] * 2, methods=["range", "batch_means"])
+    assert far.status == "inconsistent"
+    bounds = pool_estimates([10.0, 10.5], [0.1, 0.1], [0, 0], ["converged"] * 2, methods=["range"] * 2)
+    assert bounds.status == "inconsistent"
+
+
+def test_the_spread_interval_belongs_to_the_weighted_mean():
+    """Trajectories without intervals, lengths 1, 1, 1, 10: the spread's standard error is sd (Σ wᵢ²)^½."""
+    m = np.array([9.0, 10.0, 11.0, 10.5])
+    w = np.array([1.0, 1, 1, 10]) / 13
+    pe = pool_estimates(m, [np.inf] * 4, [0] * 4, ["too_short"] * 4, lengths=[1, 1, 1, 10])
+    assert pe.mean == pytest.approx(np.sum(w * m))
+    assert pe.half_width == pytest.approx(3.182446 * np.std(m, ddof=1) * np.sqrt(np.sum(w ** 2)), rel=1e-5)
+
+
+def test_a_pump_curve_caches_its_trajectories_beside_its_points(monkeypatch, tmp_path):
+    """``compute_levels`` hands every point an execution whose cache lies under the curve's cache (resume per
+    trajectory) and whose workers are ``[pump] average_workers``."""
+    import ehdflow.pump.curve as curve
+    from ehdflow.config.case import load_case
+    from tests.test_coupled import CASE, COARSE
+
+    seen = []
+
+    class Stop(Exception):
+        pass
+
+    def fake(problem, case, V, model, state=None, log=None, execution=None):
+        seen.append(execution)
+        raise Stop
+
+    monkeypatch.setattr(curve, "pair_pump_point", fake)
+    case = load_case(CASE, COARSE + ["pump.average_workers=2", "pump.voltage_max_kV=1"])
+    with pytest.raises(Stop):
+        curve.compute_levels(case, [0], cache_dir=tmp_path / "points")
+    assert seen[0].workers == 2 and seen[0].cache_dir == str(tmp_path / "points" / "trajectories")

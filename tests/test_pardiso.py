@@ -61,8 +61,19 @@ def test_the_analysis_of_a_pattern_is_reused_by_later_matrices_of_that_pattern()
     # two live factorisations of one pattern keep their own factors
     Ma, Mb = _same_pattern_other_values(M, 5), _same_pattern_other_values(M, 6)
     fa, fb = sparse.PardisoLU(Ma), sparse.PardisoLU(Mb)
+    assert fa.handle is not fb.handle
+    fallbacks = sparse.PARDISO_STATS["fallbacks"]
     np.testing.assert_allclose(fa.solve(b), sparse.lu(Ma).solve(b), rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(fb.solve(b), sparse.lu(Mb).solve(b), rtol=1e-9, atol=1e-12)
+    assert fa.fallback is None and fb.fallback is None and sparse.PARDISO_STATS["fallbacks"] == fallbacks
+    # a matrix with one more entry grows the pattern (a new analysis) while fa, of the old one, stays valid
+    Mc = (Ma + sp.csr_matrix(([1e-3], ([0], [M.shape[0] - 1])), shape=M.shape)).tocsr()
+    grown = dict(sparse.PARDISO_STATS)
+    fc = sparse.PardisoLU(Mc)
+    assert sparse.PARDISO_STATS["analyses"] == grown["analyses"] + 1
+    np.testing.assert_allclose(fc.solve(b), sparse.lu(Mc).solve(b), rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(fa.solve(b), sparse.lu(Ma).solve(b), rtol=1e-9, atol=1e-12)
+    assert fa.fallback is None and fc.fallback is None
 
 
 def test_a_planted_bad_factorisation_falls_back_to_superlu(monkeypatch):
@@ -88,9 +99,16 @@ def test_refinement_is_counted_and_a_slightly_wrong_solve_is_refined_not_rejecte
     M, b = _saddle(seed=9)
     f = sparse.PardisoLU(M)
     exact = sparse.lu(M)
-    monkeypatch.setattr(f, "_pardiso_solve", lambda r: exact.solve(r) * (1 + 1e-6))   # 1e-6 off each time
+    calls = []
+
+    def off(r):
+        calls.append(1)
+        return exact.solve(r) * (1 + 1e-6)              # 1e-6 off each time: refinement recovers it
+
+    monkeypatch.setattr(f, "_pardiso_solve", off)
     x = f.solve(b)
     assert f.fallback is None and f.last_residual <= sparse.PARDISO_REFINE_TO
+    assert 2 <= len(calls) <= 1 + sparse.PARDISO_REFINE_STEPS
     np.testing.assert_allclose(x, exact.solve(b), rtol=1e-12, atol=1e-14)
 
 
@@ -141,6 +159,7 @@ def test_coupled_steady_states_with_pardiso_equal_superlus():
     from ehdflow.electric.registry import get_model
 
     states = {}
+    before = dict(sparse.PARDISO_STATS)
     for solver in ("superlu", "pardiso"):
         case = load_case(CASE, list(COARSE) + [f"solver.direct_solver={solver}"])
         pair = CoupledPair(build_problem(case), case, get_model(case.electric.model), stability=False,
@@ -149,6 +168,10 @@ def test_coupled_steady_states_with_pardiso_equal_superlus():
         scale = [pair.system.unknown_scales(1e3, x) for x in states[solver]]
     for xs, xp, c in zip(states["superlu"], states["pardiso"], scale):
         assert np.max(np.abs(xp - xs) / c) <= 1e-7 * np.max(np.abs(xs) / c)
+    after = sparse.PARDISO_STATS
+    assert after["analyses"] + after["reused_analyses"] > before["analyses"] + before["reused_analyses"]
+    assert after["reused_analyses"] > before["reused_analyses"]          # the Newton steps reuse the analysis
+    assert after["fallbacks"] == before["fallbacks"]                     # PARDISO answered, not SuperLU
 
 
 def test_complex_matrices_go_to_superlu_and_complex_right_hand_sides_keep_their_imaginary_part():
@@ -160,3 +183,20 @@ def test_complex_matrices_go_to_superlu_and_complex_right_hand_sides_keep_their_
     assert f.fallback is not None
     x = f.solve(b + 2j * b)
     np.testing.assert_allclose(C @ x, b + 2j * b, rtol=0, atol=1e-10 * np.max(np.abs(b)))
+
+
+def test_a_complex_right_hand_side_after_a_fallback_on_a_real_matrix(monkeypatch):
+    M, b = _saddle(seed=13)
+    f = sparse.PardisoLU(M)
+    monkeypatch.setattr(f, "_pardiso_solve", lambda r: 0.0 * r)
+    f.solve(b)                                           # rejected: SuperLU (real factors) from now on
+    assert f.fallback is not None
+    x = f.solve(b - 3j * b)
+    np.testing.assert_allclose(M @ x, b - 3j * b, rtol=0, atol=1e-10 * np.max(np.abs(b)))
+    np.testing.assert_allclose(M @ f.solve_unrefined(1j * b), 1j * b, rtol=0, atol=1e-10 * np.max(np.abs(b)))
+
+
+def test_the_direct_solver_does_not_change_a_points_hash():
+    from ehdflow.pump.curve import point_inputs_hash
+
+    assert point_inputs_hash(load_case(CASE, ["solver.direct_solver=pardiso"])) == point_inputs_hash(load_case(CASE))

@@ -58,7 +58,7 @@ TAU_FACTOR = 3.0        # a batch of 1 + 3 (τ − 1) units, τ the integrated a
 RANGE_FRACTION = 0.5    # of the target half-width: every unit mean within it gives a bound (method "range")
 MIN_UNITS = 20         # unit means an integrated autocorrelation time is estimated from, at the least
 LAG1_LEVEL = 0.05       # one-sided level of the lag-1 independence test of the batch means
-CONSISTENCY_LEVEL = 0.01  # level of Cochran's Q test that pooled trajectories share one mean
+CONSISTENCY_LEVEL = 0.01  # level of Welch's test that pooled trajectories share one mean
 
 
 @dataclass(frozen=True)
@@ -262,8 +262,8 @@ class PooledEstimate:
     ``method``: "pooled_batch_means" (length weights, the trajectories' batch-means standard errors,
     Student t with Welch–Satterthwaite's degrees of freedom) or "between_trajectories" (the spread of the
     trajectory means, Student t with N − 1: when the trajectories disagree beyond their own intervals or one
-    has no standard error); ``consistency_p``: p-value of Cochran's Q (χ² with N − 1 degrees of freedom) that
-    the trajectories estimate the same mean."""
+    has no interval) or "range" (deterministic bounds); ``consistency_p``: p-value of Welch's test
+    (``welch_consistency``) that the trajectories estimate the same mean."""
 
     mean: float
     half_width: float
@@ -280,24 +280,55 @@ class PooledEstimate:
         return self.status == "converged"
 
 
+def welch_consistency(means, standard_errors, dofs) -> float:
+    """p-value of Welch's (1951) heteroscedastic test that independent estimates ``means`` with estimated
+    ``standard_errors`` (of ``dofs`` degrees of freedom each) share one mean: F = A/B with
+    A = Σ wᵢ (mᵢ − m̂)²/(k − 1), wᵢ = 1/sᵢ², m̂ = Σ wᵢ mᵢ/Σ wᵢ, Λ = Σ (1 − wᵢ/Σ w)²/νᵢ,
+    B = 1 + 2 (k − 2) Λ/(k² − 1), against F(k − 1, (k² − 1)/(3 Λ)). With 10 batch means a trajectory it
+    rejected 0.6, 1.7 and 2.7 % of consistent sets of 4, 16 and 64 at the 1 % level (Cochran's Q against
+    χ²_{k−1}, which treats the sᵢ as exact: 3, 9 and 24 %). nan for fewer than two estimates."""
+    m = np.asarray(means, float)
+    se = np.asarray(standard_errors, float)
+    nu = np.asarray(dofs, float)
+    k = m.size
+    if k < 2:
+        return float("nan")
+    w = 1.0 / se ** 2
+    W = float(np.sum(w))
+    mw = float(np.sum(w * m) / W)
+    A = float(np.sum(w * (m - mw) ** 2)) / (k - 1)
+    lam = float(np.sum((1.0 - w / W) ** 2 / nu))
+    if lam <= 0.0:
+        return float(stats.chi2.sf(A * (k - 1), k - 1))
+    F = A / (1.0 + 2.0 * (k - 2) * lam / (k * k - 1))
+    return float(stats.f.sf(F, k - 1, (k * k - 1) / (3.0 * lam)))
+
+
+#: degrees of freedom given a deterministic ("range") bound when it is treated as a half-width
+RANGE_DOF = 1e6
+
+
 def pool_estimates(means, half_widths, batches, statuses, confidence: float = 0.95, rel_target: float = 0.05,
                    methods=None, lengths=None) -> PooledEstimate:
-    """Pool the estimates (mean, half-width at ``confidence``, batches, status) of N independent trajectories
-    of one stationary process into one mean and interval at ``confidence``.
+    """Pool the estimates (mean, half-width at ``confidence``, batches, status, method) of N independent
+    trajectories of one stationary process into one mean and interval at ``confidence``.
 
-    Each trajectory's standard error is s_i = h_i / t_{(1+c)/2, b_i−1}; the pooled mean weighs each by its
-    share of ``lengths`` (the observations it averaged; equal weights without): m = Σ w_i m_i, standard error
-    (Σ w_i² s_i²)^½ with Welch–Satterthwaite's degrees of freedom. (Weights 1/s_i² from estimated s_i favour
-    the trajectories whose spread happened to come out small: the interval covered 90 of 100 AR(1) seeds at
-    95 % with them, 92–94 with these.) Cochran's Q = Σ (m_i − m̂)²/s_i² (m̂ the 1/s_i²-weighted mean)
-    tests that the trajectories share one mean (χ²_{N−1}); below ``CONSISTENCY_LEVEL`` (1 %) they do not (two
-    attractors, or a run not yet stationary): the status is ``inconsistent`` and the interval the larger of
-    that one and the spread of the trajectory means, t_{N−1} sd(m_i)/√N. A trajectory without a batch-means
-    standard error (too short, or a deterministic "range" bound) leaves only that spread (N ≥ 3); when every
-    trajectory has a "range" bound (steady or periodic runs) the pool's is the widest plus the largest distance
-    of a trajectory mean from the pooled one (method "range"). The status
-    is ``drifting`` if one trajectory drifts, ``too_short`` if one is too short and the spread cannot stand in,
-    else ``converged`` when the half-width is at most ``rel_target``·|mean|, else ``imprecise``."""
+    The pooled mean weighs each trajectory by its share wᵢ of ``lengths`` (the duration or observations it
+    averaged; equal without): m = Σ wᵢ mᵢ. A batch-means trajectory's standard error is
+    sᵢ = hᵢ / t_{(1+c)/2, bᵢ−1} with bᵢ − 1 degrees of freedom, a "range" bound's hᵢ / z_{(1+c)/2} (treated
+    as exact). The pooled standard error is (Σ wᵢ² sᵢ²)^½ with Welch–Satterthwaite's degrees of freedom.
+    (Weights 1/sᵢ² from estimated sᵢ favour the trajectories whose spread happened to come out small: the
+    interval covered 90 of 100 AR(1) seeds at 95 % with them, 92–94 with these.)
+
+    Consistency: Welch's test (``welch_consistency``) that the trajectories share one mean; below
+    ``CONSISTENCY_LEVEL`` (1 %) they do not (two attractors, or a run not yet stationary): status
+    ``inconsistent`` and the interval the larger of the pooled one and the spread of the trajectory means,
+    t_{N−1} sd(mᵢ) (Σ wᵢ²)^½. When every trajectory has a "range" bound (steady or periodic runs) the pool's
+    bound is the widest plus the largest distance of a trajectory mean from the pooled one (method
+    "range"), inconsistent if two bounds do not overlap. A trajectory with no interval at all (too short)
+    leaves only the spread (N ≥ 3; else ``too_short``). The status is ``drifting`` if one trajectory drifts,
+    else ``inconsistent``, ``too_short``, ``converged`` (half-width ≤ ``rel_target``·|mean|) or
+    ``imprecise``."""
     m = np.asarray(means, float)
     h = np.asarray(half_widths, float)
     b = np.asarray(batches, float)
@@ -309,39 +340,34 @@ def pool_estimates(means, half_widths, batches, statuses, confidence: float = 0.
     if not 0.0 < confidence < 1.0:
         raise ValueError(f"confidence {confidence!r}: must lie in (0, 1)")
     q_t = lambda c, dof: float(stats.t.ppf(0.5 + c / 2.0, dof))  # noqa: E731
-    with_se = np.array([methods[i] == "batch_means" and b[i] >= 2 and np.isfinite(h[i]) and h[i] > 0
-                        for i in range(n)])
-    nan = float("nan")
-    p, dof, method = nan, nan, "pooled_batch_means"
-    half = half95 = float("inf")
     wl = np.ones(n) if lengths is None else np.asarray(lengths, float)
     wl = wl / np.sum(wl)
-    if with_se.all():
-        se_i = h / np.array([q_t(confidence, bi - 1) for bi in b])
-        mean = float(np.sum(wl * m))
+    mean = float(np.sum(wl * m))
+    ranged = np.array([mt == "range" for mt in methods])
+    has_se = np.isfinite(h) & (h >= 0) & (ranged | (b >= 2))
+    p, dof, method = float("nan"), float("nan"), "pooled_batch_means"
+    half = half95 = float("inf")
+    inconsistent = False
+    if has_se.all():
+        nu = np.where(ranged, RANGE_DOF, b - 1)
+        se_i = np.array([h[i] / (q_t(confidence, nu[i])) for i in range(n)])
+        se_i = np.maximum(se_i, 1e-12 * max(np.max(np.abs(m)), 1e-300))   # an exact steady bound of 0
         v = (wl * se_i) ** 2
         se = float(np.sqrt(np.sum(v)))
-        dof = float(np.sum(v) ** 2 / np.sum(v ** 2 / (b - 1)))         # Welch–Satterthwaite
+        dof = float(np.sum(v) ** 2 / np.sum(v ** 2 / nu))                  # Welch–Satterthwaite
         half, half95 = q_t(confidence, dof) * se, q_t(0.95, dof) * se
-        if n >= 2:
-            w = 1.0 / se_i ** 2
-            mw = float(np.sum(w * m) / np.sum(w))
-            p = float(stats.chi2.sf(float(np.sum(w * (m - mw) ** 2)), n - 1))
-    else:
-        mean = float(np.mean(m))
-    if all(mt == "range" for mt in methods) and np.all(np.isfinite(h)):
-        # deterministic bounds (steady or periodic trajectories): the widest bound plus the spread about the mean
-        mean = float(np.sum(wl * m))
-        half = half95 = float(np.max(h) + np.max(np.abs(m - mean)))
-        method = "range"
-    inconsistent = bool(np.isfinite(p) and p < CONSISTENCY_LEVEL)
-    between = (n >= 3 or (n == 2 and with_se.all())) and method != "range"
-    if between and (not with_se.all() or inconsistent):
-        sd = float(np.std(m, ddof=1)) / math.sqrt(n)
+        if ranged.all():
+            half = half95 = float(np.max(h) + np.max(np.abs(m - mean)))
+            method = "range"
+            inconsistent = bool(np.any(np.abs(m[:, None] - m[None, :]) > h[:, None] + h[None, :]))
+        elif n >= 2:
+            p = welch_consistency(m, se_i, nu)
+            inconsistent = bool(p < CONSISTENCY_LEVEL)
+    spread_ok = n >= 3 or (n == 2 and has_se.all())
+    if method != "range" and spread_ok and (inconsistent or not has_se.all()):
+        sd = float(np.std(m, ddof=1)) * float(np.sqrt(np.sum(wl ** 2)))
         hb, hb95 = q_t(confidence, n - 1) * sd, q_t(0.95, n - 1) * sd
-        if not with_se.all():
-            mean, half, half95, dof, method = float(np.mean(m)), hb, hb95, float(n - 1), "between_trajectories"
-        elif hb > half:
+        if not has_se.all() or hb > half:
             half, half95, dof, method = hb, hb95, float(n - 1), "between_trajectories"
     target = rel_target * abs(mean)
     if "drifting" in statuses:
@@ -349,8 +375,6 @@ def pool_estimates(means, half_widths, batches, statuses, confidence: float = 0.
     elif inconsistent:
         status = "inconsistent"
     elif not np.isfinite(half):
-        status = "too_short"
-    elif "too_short" in statuses and n < 3:
         status = "too_short"
     else:
         status = "converged" if half <= target else "imprecise"

@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
 from ehdflow.config.schema import section_dict
 from ehdflow.config.units import KV, ML_PER_MIN, MM, UA
@@ -28,6 +29,7 @@ from ehdflow.electric.registry import get_model
 from ehdflow.errors import ConvergenceError
 from ehdflow.io.progress import report_item
 from ehdflow.numerics.gci import grid_convergence
+from ehdflow.numerics.solvers.ensemble import EnsembleExecution
 from ehdflow.pump.grid_band import grid_band_columns, stored_grid_study
 from ehdflow.pump.operating import operating_columns
 from ehdflow.pump.pair import pair_pump_point, restored_state, stored_state
@@ -93,8 +95,9 @@ def point_record(case, problem, pt, voltage) -> dict:
 
 
 def point_inputs_hash(case) -> str:
-    """Hash of what a pair pump point depends on: the configuration without [case], [pump] and [load]
-    (labels, the sweep range, the pair-to-pump scaling and the load do not change a point) but with the
+    """Hash of what a pair pump point depends on: the configuration without [case], [pump], [load] and
+    ``solver.direct_solver`` (labels, the sweep range, the pair-to-pump scaling, the load and the LU library
+    do not change a point) but with the
     points of the characteristic (``pump.characteristic_points``), the precision of its time averages
     (``pump.average_rel_interval``, ``pump.average_confidence``) and, above one, the trajectories they pool
     (``pump.average_trajectories``), plus the version."""
@@ -104,6 +107,7 @@ def point_inputs_hash(case) -> str:
     cfg.pop("case", None)
     cfg.pop("pump", None)
     cfg.pop("load", None)
+    cfg["solver"].pop("direct_solver", None)             # SuperLU or PARDISO: one answer to solver tolerance
     cfg["characteristic_points"] = case.pump.characteristic_points
     cfg["average_precision"] = [case.pump.average_rel_interval, case.pump.average_confidence]
     if case.pump.average_trajectories > 1:                # one trajectory keeps the hashes of earlier versions
@@ -125,6 +129,9 @@ def compute_levels(case, levels, cache_dir=None, log=None, progress=None, detail
     out = {}
     base = point_inputs_hash(case)
     total, done = len(voltages) * len(levels), 0
+    # the trajectories of ensemble time averages: cached beside the points (a resumed curve reuses them)
+    execution = EnsembleExecution(workers=case.pump.average_workers,
+                                  cache_dir=str(Path(cache_dir) / "trajectories") if cache_dir else None)
     for level in levels:
         problem = build_problem(case, level)
         state, rows = None, []
@@ -144,7 +151,8 @@ def compute_levels(case, levels, cache_dir=None, log=None, progress=None, detail
             if rec is None:
                 t0 = time.perf_counter()
                 try:
-                    pt = pair_pump_point(problem, case, float(V), model, state=state, log=detail)
+                    pt = pair_pump_point(problem, case, float(V), model, state=state, log=detail,
+                                         execution=execution)
                 except ConvergenceError as exc:   # which voltage (and grid) of the curve did not converge
                     grid = "case grid" if not level else f"case grid refined {2 ** int(level)}x"
                     raise exc.add_context(f"pump curve {case.case.name!r} at {V / KV:g} kV ({grid})") from None

@@ -59,12 +59,14 @@ class PumpPoint:
     flow_problem: object = None
 
 
-def pair_pump_point(problem, case, voltage: float, model, state=None, log=None) -> PumpPoint:
+def pair_pump_point(problem, case, voltage: float, model, state=None, log=None, execution=None) -> PumpPoint:
     """Δp₀, Q₀ and the loaded state of one pair cell at ``voltage`` [V] with ``model`` (a charge model).
 
-    ``state`` is the ``.state`` of the previous voltage's point (continuation)."""
+    ``state`` is the ``.state`` of the previous voltage's point (continuation); ``execution`` (a
+    ``numerics.solvers.ensemble.EnsembleExecution``) where the trajectories of an ensemble time average run
+    and are cached (two-way only; None: ``[pump] average_workers`` processes, not cached)."""
     if case.flow.coupling == "two_way" and model.convects_charge:
-        return coupled_pump_point(problem, case, voltage, model, state, log=log)
+        return coupled_pump_point(problem, case, voltage, model, state, log=log, execution=execution)
     # a model without charge convection (ohmic conduction): its charge cannot depend on the flow,
     # so the one-way solve is its exact two-way solution
     t0 = time.perf_counter()
@@ -214,7 +216,7 @@ def restored_state(tree):
     raise ValueError("not a stored pump-point state")
 
 
-def coupled_pump_point(problem, case, voltage: float, model, state=None, log=None) -> PumpPoint:
+def coupled_pump_point(problem, case, voltage: float, model, state=None, log=None, execution=None) -> PumpPoint:
     """The two-way point: the coupled states of the characteristic, free to blocked (``ehdflow.coupled.pair``)."""
     from ehdflow.coupled.pair import CoupledPair
     from ehdflow.flow.parameters import FlowParameters, make_solution
@@ -227,8 +229,9 @@ def coupled_pump_point(problem, case, voltage: float, model, state=None, log=Non
     t0 = time.perf_counter()
     if isinstance(state, CoupledPair):
         pair = state if state.problem is problem else state.attach(problem, case, model, log)
+        pair.execution = execution
     else:
-        pair = CoupledPair(problem, case, model, log=log)
+        pair = CoupledPair(problem, case, model, log=log, execution=execution)
     states = pair.point(voltage)
     free, loaded, blocked = states["free"], states["loaded"], states["blocked"]
     sysm = pair.system

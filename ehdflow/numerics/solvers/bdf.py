@@ -260,7 +260,7 @@ class TimeAverage:
     #: ensemble's "pooled_batch_means" or "between_trajectories" (``output_analysis.pool_estimates``)
     interval_method: str = "batch_means"
     #: independent trajectories pooled (``numerics.solvers.ensemble``), their means, and the p-value that
-    #: they share one mean (Cochran's Q; nan for one trajectory)
+    #: they share one mean (Welch's test; nan for one trajectory)
     trajectories: int = 1
     trajectory_means: tuple = ()
     consistency_p: float = float("nan")

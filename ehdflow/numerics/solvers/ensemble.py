@@ -5,7 +5,7 @@ One unsteady state's mean is estimated from N trajectories started from perturbe
 the pooled half-width comes out near ``rel_ci``), as tasks of ``ehdflow.sweep.run_sweep``: in this process
 one after another (``workers`` 0), on local processes, or on a Dask scheduler, each trajectory cached in
 ``cache_dir`` as it finishes (a rerun with the same start and settings reuses it: resume per trajectory).
-The estimates are pooled by ``output_analysis.pool_estimates`` (length weights, Cochran's Q for trajectories
+The estimates are pooled by ``output_analysis.pool_estimates`` (length weights, Welch's test for trajectories
 that disagree). Each trajectory pays its own burn-in: on one core an ensemble costs more than one long run;
 it pays when the trajectories run side by side.
 
@@ -102,10 +102,15 @@ def _time_average(d: dict) -> TimeAverage:
     return TimeAverage(**{k: value(k, v) for k, v in d.items() if k in kinds})
 
 
+def _finite(v) -> float:
+    return float("nan") if v is None else float(v)
+
+
 def pooled_average(parts: list, confidence: float, rel_ci: float) -> TimeAverage:
     """One TimeAverage from the trajectories' (``parts``): the pooled mean, interval and status
     (``output_analysis.pool_estimates``, weights the averaged durations), sums of windows, steps,
-    factorisations, batches and effective samples, duration-weighted RMS, extras and burn-in."""
+    factorisations, batches and effective samples, the RMS about the pooled mean (Σ wᵢ (rmsᵢ² + (mᵢ − m)²))^½,
+    duration-weighted extras and burn-in."""
     lengths = np.array([max(p.t_end - p.t_start, 0.0) for p in parts])
     w = lengths / lengths.sum() if lengths.sum() > 0 else np.full(len(parts), 1.0 / len(parts))
     pe = pool_estimates([p.mean for p in parts], [p.ci for p in parts], [p.batches for p in parts],
@@ -113,8 +118,10 @@ def pooled_average(parts: list, confidence: float, rel_ci: float) -> TimeAverage
                         lengths=w)
     extras = {}
     if all(p.extras for p in parts):
-        extras = {k: float(sum(wi * p.extras[k] for wi, p in zip(w, parts))) for k in parts[0].extras}
-    return TimeAverage(pe.mean, float(np.sqrt(np.sum(w * np.array([p.rms for p in parts]) ** 2))),
+        extras = {k: float(sum(wi * _finite(p.extras.get(k)) for wi, p in zip(w, parts))) for k in parts[0].extras}
+    # the fluctuation about the pooled mean: each trajectory's RMS and its mean's distance from the pool
+    means, rms = np.array([p.mean for p in parts]), np.array([p.rms for p in parts])
+    return TimeAverage(pe.mean, float(np.sqrt(np.sum(w * (rms ** 2 + (means - pe.mean) ** 2)))),
                        pe.half_width_95, min(p.t_start for p in parts), max(p.t_end for p in parts),
                        sum(p.windows for p in parts), pe.converged, sum(p.steps for p in parts),
                        sum(p.factorisations for p in parts), extras, pe.half_width, confidence, pe.status,
@@ -128,8 +135,9 @@ def ensemble_average(factory, factory_args: dict, starts, voltage: float, dt: fl
                      rtol_time: float = 1e-3, execution: EnsembleExecution | None = None, key: str = "",
                      log=None) -> tuple:
     """(pooled TimeAverage, [each trajectory's TimeAverage], the first trajectory's end state) of the
-    trajectories from ``starts`` (module docstring). ``key`` names what the trajectories average (part of
-    their cache keys, with the start's bytes and the settings). Trajectories that fail are left out of the
+    trajectories from ``starts`` (module docstring). ``key`` names what the trajectories average; their cache
+    keys hold it, the factory and its arguments (a case by its input hash), the start's bytes and the
+    settings. Trajectories that fail are left out of the
     pool (``log`` says so); if all fail, the first failure is raised as a ConvergenceError."""
     execution = execution or EnsembleExecution()
     n = len(starts)
@@ -138,12 +146,16 @@ def ensemble_average(factory, factory_args: dict, starts, voltage: float, dt: fl
     cache = execution.cache_dir
     if cache is None:
         cache = tmp = tempfile.mkdtemp(prefix="ehdflow-ensemble-")
+    # what the trajectories integrate besides their start: the factory and its arguments (a Case by its hash)
+    what = hashlib.sha256(repr((getattr(factory, "__module__", ""), getattr(factory, "__qualname__", repr(factory)),
+                                sorted((k, v.input_hash() if hasattr(v, "input_hash") else repr(v))
+                                       for k, v in factory_args.items()))).encode()).hexdigest()[:20]
     try:
         tasks = []
         for k, x in enumerate(starts):
             x = np.asarray(x, float)
             digest = hashlib.sha256(x.tobytes()).hexdigest()[:20]
-            tkey = task_key("trajectory", key, k, n, digest, voltage, dt, window, rel_each, confidence,
+            tkey = task_key("trajectory", key, what, k, n, digest, voltage, dt, window, rel_each, confidence,
                             dt_max, solver, rtol_time)
             start_file = Path(cache) / "starts" / f"{tkey}.npy"
             if not start_file.exists():

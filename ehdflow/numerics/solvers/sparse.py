@@ -49,8 +49,10 @@ PARDISO_REFINE_STEPS = 3
 #: the relative residual above which a refined PARDISO answer is rejected: the matrix is then factorised
 #: by SuperLU, which answers from then on
 PARDISO_RESIDUAL = 1e-10
-#: PARDISO handles kept per matrix size (each holds one analysis and one set of numeric factors)
-PARDISO_HANDLES_PER_PATTERN = 3
+#: PARDISO handles kept per matrix size (each holds one analysis and one set of numeric factors): a pump point
+#: keeps one factorisation per branch (up to 12 characteristic points) and its tangent's alive, plus the new one
+#: made while the old is still held
+PARDISO_HANDLES_PER_PATTERN = 16
 #: matrix sizes whose patterns and analyses are kept (least recently used dropped first)
 PARDISO_PATTERNS = 4
 
@@ -61,7 +63,7 @@ def pardiso_available() -> bool:
 
 class _PardisoHandle:
     """One MKL PARDISO instance (pypardiso's ctypes wrapper) for real nonsymmetric matrices: METIS
-    ordering, scaling and weighted matching, pivot perturbation 1e-8, no internal refinement (PardisoLU
+    ordering, scaling and weighted matching, pivot perturbation 1e-6, no internal refinement (PardisoLU
     refines and checks); ``factor(M)`` runs phase 12 (analysis + numeric factorisation) the first time
     and phase 22 (numeric only, on the analysed pattern) after; ``solve(M, b)`` phase 33."""
 
@@ -183,7 +185,8 @@ class PardisoLU:
 
     def __init__(self, A):
         self.fallback = self.handle = None
-        if np.iscomplexobj(A.data if sp.issparse(A) else A):
+        self.real = not np.iscomplexobj(A.data if sp.issparse(A) else A)
+        if not self.real:
             self.fallback = lu(sp.csc_matrix(A))   # real PARDISO only (mtype 11): SuperLU factorises complex
             return
         self.A = sp.csr_matrix(A, dtype=float, copy=True)
@@ -220,9 +223,9 @@ class PardisoLU:
 
     def solve(self, b):
         b = np.asarray(b)
+        if np.iscomplexobj(b) and self.real:
+            return self.solve(b.real) + 1j * self.solve(b.imag)
         if self.fallback is None:
-            if np.iscomplexobj(b):
-                return self.solve(b.real) + 1j * self.solve(b.imag)
             x = self._refined(b.astype(float, copy=False))
             if x is not None:
                 return x
@@ -232,11 +235,11 @@ class PardisoLU:
     def solve_unrefined(self, b):
         """PARDISO's answer as it comes, neither refined nor checked: the preconditioner of a Krylov solve,
         which checks its own true residual (SuperLU's once a solve has failed the check)."""
+        b = np.asarray(b)
+        if np.iscomplexobj(b) and self.real:
+            return self.solve_unrefined(b.real) + 1j * self.solve_unrefined(b.imag)
         if self.fallback is not None:
             return self.fallback.solve(b)
-        b = np.asarray(b)
-        if np.iscomplexobj(b):
-            return self.solve_unrefined(b.real) + 1j * self.solve_unrefined(b.imag)
         return np.asarray(self._pardiso_solve(b.astype(float, copy=False)), dtype=float).reshape(b.shape)
 
     def _refined(self, b):
