@@ -139,7 +139,10 @@ def pump_curves(paths, out, overrides=(), workers=None, scheduler=None, progress
 
     out = Path(out)
     tasks = pump_curve_tasks(list(paths), out, overrides, progress, points)
-    res = run_sweep(tasks, curve_worker, out / ".cache", workers=workers, scheduler=scheduler, progress=progress)
+    # one curve: its own per-voltage lines (progress, ETA, heartbeat) say it all; the sweep's bar of "0/1 done,
+    # ETA unknown" every minute beside them only repeated that nothing had finished
+    res = run_sweep(tasks, curve_worker, out / ".cache", workers=workers, scheduler=scheduler,
+                    progress=progress and len(tasks) > 1)
     first: dict = {}   # key -> the label of the first task with it (the one the sweep computed)
     per_task: dict = {}
     for t in tasks:  # a cached result names the folder it was computed in: report where it is now (moved --out)
