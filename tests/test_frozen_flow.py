@@ -50,3 +50,24 @@ def test_frozen_velocity_on_its_own_grid_reproduces_the_coupled_state():
     fz = coupled_velocity(case, 1000.0, "blocked")
     r = frozen_flow_point(case, fz)
     assert r["pressure_rise_Pa"] == pytest.approx(fz.pressure_rise, rel=1e-6)
+
+
+def test_the_flow_grid_variant_is_the_same_measurement_when_the_grids_coincide():
+    """Coarse 1.2 mm pump (78 × 13), two-way blocked 1 kV frozen: with no charge-grid keys the flow-grid
+    variant (force restricted to the base grid: the identity here) gives the one-grid Δp₀ and Q₀ to 1e-9;
+    with the charge grid refined once the charge sees the finer grid and Δp₀ moves."""
+    from ehdflow.config.case import load_case
+    from ehdflow.verification.frozen_flow import coupled_velocity, frozen_flow_point
+    from tests.test_coupled import CASE, COARSE
+
+    case = load_case(CASE, COARSE)
+    fz = coupled_velocity(case, 1000.0, "blocked")
+    one = frozen_flow_point(case, fz)
+    two = frozen_flow_point(case, fz, flow_grid=True)
+    assert two["pressure_rise_Pa"] == pytest.approx(one["pressure_rise_Pa"], rel=1e-9)
+    assert two["flow_rate_m2_s"] == pytest.approx(one["flow_rate_m2_s"], rel=1e-9)
+    assert one["pressure_rise_Pa"] == pytest.approx(fz.pressure_rise, rel=1e-6)
+    fine = frozen_flow_point(load_case(CASE, COARSE + ["flow.coupling=two_grid", "grid.charge_refine=1"]), fz,
+                             flow_grid=True)
+    assert fine["cells"] == 4 * one["cells"]
+    assert abs(fine["pressure_rise_Pa"] / one["pressure_rise_Pa"] - 1) > 1e-3

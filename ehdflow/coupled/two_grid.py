@@ -125,6 +125,16 @@ class _Flows:
                                   reynolds=self.rho * abs(u0) * h / self.mu, free_flow=free, blocked_flow=blocked)
 
 
+def flow_grid_characteristic(problems: TwoGridProblems, case, electric) -> PairCharacteristic:
+    """The one-way free and blocked flows, on the flow grid, of the Coulomb force of a charge-grid
+    ``electric`` result (restricted by ``restricted_force``): the two-point characteristic per pair."""
+    flows = _Flows(problems.flow, case)
+    force = restricted_force(problems, electric)
+    free = flows.free(force)
+    g, blocked = flows.blocked(force, free=free)
+    return flows.characteristic(free, g, blocked)
+
+
 def two_grid_coupling(problems: TwoGridProblems, case, voltage: float, model, state=None,
                       log=None, branches=("free", "blocked")) -> CouplingSolve:
     """Δp₀ and Q₀ of the two-way steady states with the charge on ``problems.charge`` and the flow on

@@ -21,7 +21,7 @@ import numpy as np
 from ehdflow.coupled.grid_transfer import face_velocities, interpolate_nodes, stream_function
 from ehdflow.coupled.one_way import flow_characteristic
 from ehdflow.coupled.pair import CoupledPair
-from ehdflow.coupled.two_grid import net_force
+from ehdflow.coupled.two_grid import flow_grid_characteristic, net_force, two_grid_problems
 from ehdflow.domain.problem import build_problem
 from ehdflow.electric.registry import get_model
 
@@ -52,17 +52,26 @@ def coupled_velocity(case, voltage: float, branch: str = "blocked", problem=None
                           state.pressure_rise, state.flow_rate)
 
 
-def frozen_flow_point(case, frozen: FrozenVelocity, problem=None, state=None) -> dict:
+def frozen_flow_point(case, frozen: FrozenVelocity, problem=None, state=None, flow_grid: bool = False) -> dict:
     """Re-solve the charge of ``case`` (its grid and transport scheme) in the frozen velocity, then the
     one-way flow of its force: {"pressure_rise_Pa" (Δp₀ per pair), "flow_rate_m2_s" (Q₀ per unit depth),
     "force_N_m" (net x Coulomb force per unit depth), "cells", "electric" (the result, to warm-start the
-    next grid)}."""
+    next grid)}.
+
+    ``flow_grid``: the flow on the case's base grid (its charge-grid keys ``grid.injection_layer_cells``,
+    ``charge_layer_*``, ``charge_refine`` shape the charge grid only; ``coupled.two_grid``), the force
+    restricted to it: on the shipped pump's band grids 15–35 s a level instead of 10 minutes for the flow on
+    the 42 000-cell charge grid, and the same Δp₀ to 0.06 % (the flow of a fixed force converges)."""
+    if flow_grid:
+        problems = two_grid_problems(case, problem)
+        problem = problems.charge
     problem = build_problem(case) if problem is None else problem
     g = problem.grid
     psi = interpolate_nodes(frozen.xf, frozen.yf, frozen.psi, np.asarray(g.xf), np.asarray(g.yf))
     model = get_model(case.electric.model)
     electric = model.solve(problem, case, frozen.voltage, state=state, velocity=face_velocities(g, psi))
-    pc = flow_characteristic(problem, case, electric)
+    pc = flow_grid_characteristic(problems, case, electric) if flow_grid else flow_characteristic(problem, case,
+                                                                                                  electric)
     force = net_force(problem, electric)
     return {"pressure_rise_Pa": pc.blocked_pressure_rise, "flow_rate_m2_s": pc.free_flow_rate,
             "force_N_m": force, "cells": g.nx * g.ny, "shape": g.shape, "electric": electric}
