@@ -108,10 +108,14 @@ def period_mean(t, x, frequency):
     return (c[i] - c[lo]) / (i - lo)
 
 
-def duty_sweep(params, out_dir, voltage=4.5e3, frequency=5.0, duties=None, duration=15.0, progress=None):
+def duty_sweep(params, out_dir, voltage=4.5e3, frequency=5.0, duties=None, duration=15.0, progress=None,
+               uncertainty_samples=0, seed=0):
     """Mean angular velocity vs duty (Fig. 9a), beside the published eq. 17.
 
     ``progress(done, total, text)`` is called after each duty (``ehdflow.io.progress``).
+    ``uncertainty_samples``, ``seed``: the pump curve's intervals sampled into a 95 % band of the speed at
+    every duty and an interval of the best duty and its speed (``rom.uncertainty.sweep_intervals``; 0: not
+    estimated).
     """
     duties = np.linspace(0.05, 0.95, 19) if duties is None else np.asarray(duties)
     model = RingModel.from_params(params)
@@ -130,13 +134,28 @@ def duty_sweep(params, out_dir, voltage=4.5e3, frequency=5.0, duties=None, durat
                                           voltage / KV))
         if progress:
             progress(len(speeds), len(duties), f"duties, {d * 100:g} %")
+    from rom.uncertainty import sweep_intervals
+
+    def sweep_speeds(pp):
+        m = RingModel.from_params(pp)
+        return [classify(_run(pp, voltage, frequency, float(d), duration, m), pp).net_speed for d in duties]
+
+    band = sweep_intervals(params, voltage, uncertainty_samples, seed, sweep_speeds, speeds,
+                           progress=(lambda i, n, t: progress(len(duties) + i, len(duties) + n, t)) if progress
+                           else None)
     out = Path(out_dir)
-    write_csv(out / "duty_sweep.csv", {"duty": duties, "angular_velocity_rad_s": speeds,
-                                       "regime": regimes, "sway_peak_to_peak_rad": sways,
-                                       "time_to_90pct_s": [_num(m.time_to_90pct) for m in motions],
-                                       "time_to_target_s": [_num(m.time_to_target) for m in motions],
-                                       "published_eq17_rad_s": eq17})
+    columns = {"duty": duties, "angular_velocity_rad_s": speeds}
+    if band["estimated"]:
+        columns.update({"angular_velocity_lo95_rad_s": band["lo95"], "angular_velocity_hi95_rad_s": band["hi95"]})
+    columns.update({"regime": regimes, "sway_peak_to_peak_rad": sways,
+                    "time_to_90pct_s": [_num(m.time_to_90pct) for m in motions],
+                    "time_to_target_s": [_num(m.time_to_target) for m in motions],
+                    "published_eq17_rad_s": eq17})
+    write_csv(out / "duty_sweep.csv", columns)
     fig, ax = new_figure()
+    if band["estimated"]:
+        ax.fill_between(duties * 100, band["lo95"], band["hi95"], color="C0", alpha=0.2,
+                        label=f"95 % band, pump curve's intervals ({band['samples']} samples)")
     ax.plot(duties * 100, speeds, "o-", label="corrected 2-DOF model")
     ax.plot(duties * 100, eq17, "s--", label="paper eq. 17 (repaired)")
     ax.axvline(70, color="grey", ls=":", label="paper's optimum (70 %)")
@@ -153,6 +172,14 @@ def duty_sweep(params, out_dir, voltage=4.5e3, frequency=5.0, duties=None, durat
                "time_to_90pct_s": motions[k].time_to_90pct, "time_to_target_s": motions[k].time_to_target,
                "classifier": thresholds_summary(params.classifier), "pump": pump_summary(params),
                "points": [{"duty": float(d), **m.summary()} for d, m in zip(duties, motions)]}
+    if band["estimated"]:
+        best_duties = duties[np.asarray(band["best_index"])]
+        summary["uncertainty"] = {**{k: v for k, v in band.items() if k not in ("best_index", "best_speed")},
+                                  "best_duty_interval_95": np.percentile(best_duties, [2.5, 97.5]).tolist(),
+                                  "best_angular_velocity_interval_95_rad_s":
+                                      np.percentile(band["best_speed"], [2.5, 97.5]).tolist()}
+    else:
+        summary["uncertainty"] = band
     warn_flow("duty-sweep", flows)
     write_meta(out / "duty_sweep.json", params, "duty-sweep",
                {"voltage_V": voltage, "frequency_Hz": frequency, "duration_s": duration},

@@ -151,3 +151,30 @@ def angular_velocity_interval(params, voltage: float, samples: int, seed: int, r
             "flow_factor_range": [float(fq.min()), float(fq.max())], "sources": sources, "absent": notes,
             "method": "log-normal factors on the pump's pressure and flow, one per source and sample, "
                       "ω percentiles 2.5-97.5 (rom.uncertainty)"}
+
+
+def sweep_intervals(params, voltage: float, samples: int, seed: int, run_sweep, nominal, progress=None) -> dict:
+    """95 % intervals of a whole sweep's speeds over ``samples`` pump curves (the factors of
+    ``angular_velocity_interval``, one pair per sample for every point of the sweep: the curve's error is
+    one error whatever the duty). ``run_sweep(params) -> speeds`` runs the sweep; ``nominal``: the nominal
+    sweep's speeds. Returns {"estimated", "lo95", "hi95" (per point), "best_index" (per sample), ...}."""
+    if samples <= 0:
+        return not_estimated("--uncertainty-samples 0 (give e.g. 20 to sample the pump curve's intervals)")
+    sources, notes = interval_sources(params, voltage)
+    if not sources:
+        return {**not_estimated("the pump curve carries no intervals (" + "; ".join(notes) + ")"),
+                "sources": [], "absent": notes}
+    fp, fq = sample_factors(sources, samples, seed)
+    rows = []
+    for i in range(samples):
+        rows.append(np.asarray(run_sweep(perturbed(params, float(fp[i]), float(fq[i]))), float))
+        if progress:
+            progress(i + 1, samples, "uncertainty samples")
+    speeds = np.array(rows)
+    lo, hi = np.percentile(speeds, [2.5, 97.5], axis=0)
+    return {"estimated": True, "samples": samples, "seed": seed, "lo95": lo.tolist(), "hi95": hi.tolist(),
+            "best_index": np.argmax(speeds, axis=1).tolist(), "best_speed": speeds.max(axis=1).tolist(),
+            "nominal": [float(x) for x in nominal], "pressure_factor_range": [float(fp.min()), float(fp.max())],
+            "flow_factor_range": [float(fq.min()), float(fq.max())], "sources": sources, "absent": notes,
+            "method": "log-normal factors on the pump's pressure and flow, one per source and sample for the whole "
+                      "sweep, percentiles 2.5-97.5 per point (rom.uncertainty)"}

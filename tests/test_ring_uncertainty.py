@@ -120,3 +120,35 @@ def test_beyond_the_curve_the_current_is_held_and_the_power_says_so(pump_file):
     wet = sum(p.electrodes.pairs) * slug_geometry(p).half_angle / math.pi
     assert power == pytest.approx(0.7 * 6e3 * 2.5e-6 * wet, rel=0.02)   # 0.5 µA/kV × 5 kV, the last row's
     assert "above the curve's last row (5 kV) the current is held" in note
+
+
+def test_the_duty_sweep_carries_a_band_and_an_interval_of_its_best_duty(pump_file, tmp_path):
+    """``ring duty-sweep --uncertainty-samples``: every duty gets a 95 % band that brackets the nominal speed
+    (the factors are log-normal about 1, one per sample for the whole sweep), the best duty and its speed an
+    interval; without samples the summary says "not estimated"."""
+    out = tmp_path / "d"
+    assert main(["ring", "duty-sweep", "--pump-file", str(pump_file), "--voltage-kV", "3", "--points", "5",
+                 "--duration-s", "2", "--uncertainty-samples", "6", "--seed", "3", "--quiet", "--out",
+                 str(out)]) == 0
+    s = json.loads((out / "duty_sweep.json").read_text())["summary"]
+    u = s["uncertainty"]
+    assert u["estimated"] and u["samples"] == 6 and u["seed"] == 3
+    lo, hi, nominal = map(np.asarray, (u["lo95"], u["hi95"], u["nominal"]))
+    assert lo.shape == (5,) and np.all(lo <= hi) and np.any(lo < hi)
+    fp = u["pressure_factor_range"]
+    assert fp[0] < 1.0 < fp[1]                 # these seeds' factors straddle 1: the speeds straddle the nominal
+    tol = 0.02 * np.max(np.abs(nominal))
+    assert np.all(lo <= nominal + tol) and np.all(hi >= nominal - tol)
+    bd = u["best_duty_interval_95"]
+    assert 0.05 <= bd[0] <= bd[1] <= 0.95
+    bs = u["best_angular_velocity_interval_95_rad_s"]
+    assert bs[0] <= bs[1]
+    header = (out / "duty_sweep.csv").read_text().splitlines()[0]
+    assert "angular_velocity_lo95_rad_s" in header and "angular_velocity_hi95_rad_s" in header
+    plain = tmp_path / "p"
+    assert main(["ring", "duty-sweep", "--pump-file", str(pump_file), "--voltage-kV", "3", "--points", "3",
+                 "--duration-s", "2", "--quiet", "--out", str(plain)]) == 0
+    s0 = json.loads((plain / "duty_sweep.json").read_text())["summary"]
+    assert s0["uncertainty"]["estimated"] is False
+    assert "lo95" not in (plain / "duty_sweep.csv").read_text().splitlines()[0]
+    assert main(["ring", "duty-sweep", "--uncertainty-samples", "-1", "--quiet", "--out", str(plain)]) == 2

@@ -229,7 +229,11 @@ def _duty_sweep(ns) -> int:
     dur = _duration("--duration-s", ns.duration_s, p)
     _periods("--frequency-Hz", f, dur, 0.5, p)
     _check_table(ns, p, [v])
-    return _report(studies.duty_sweep(p, ns.out, v, f, duties, dur, progress=_progress(ns, p, "ring duty-sweep")), ns)
+    n = ns.uncertainty_samples
+    if not (isinstance(n, int) and 0 <= n <= MAX_POINTS):
+        raise CaseError("--uncertainty-samples", n, f"an integer in [0, {MAX_POINTS}]")
+    return _report(studies.duty_sweep(p, ns.out, v, f, duties, dur, progress=_progress(ns, p, "ring duty-sweep"),
+                                      uncertainty_samples=n, seed=ns.seed), ns)
 
 
 def _regime_map(ns) -> int:
@@ -365,6 +369,10 @@ def add_ring_parser(subparsers):
     p.add_argument("--max-duty", type=float, default=0.95)
     p.add_argument("--points", type=int, default=19)
     p.add_argument("--duration-s", type=float, default=15.0)
+    p.add_argument("--uncertainty-samples", type=int, default=0, metavar="N",
+                   help="sample the pump curve's intervals N times into a 95 %% band of the speed at every duty and "
+                        "an interval of the best duty (default 0: not estimated; each sample reruns the sweep)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the uncertainty samples (default: %(default)s)")
     p.set_defaults(func=_duty_sweep)
 
     p = sub.add_parser("regime-map", help="stuck / creep / sway / roll over voltage and duty",
