@@ -28,6 +28,15 @@ def test_charge_refine_needs_the_two_grid_coupling():
     assert "grid.charge_refine" in str(err.value) and "two_grid" in str(err.value)
 
 
+def test_two_grid_coupling_refuses_unknown_branches():
+    from ehdflow.coupled.two_grid import two_grid_coupling
+
+    with pytest.raises(ValueError, match="subset of"):
+        two_grid_coupling(None, _case(), 1e3, None, branches=("blocked", "loaded"))
+    with pytest.raises(ValueError, match="non-empty"):
+        two_grid_coupling(None, _case(), 1e3, None, branches=())
+
+
 @pytest.mark.slow
 def test_two_grid_coupling_on_one_grid_is_the_monolithic_solve():
     """Coarse 1.2 mm pump (101 × 19), 1 kV: the two-grid fixed point on identical grids gives the coupled

@@ -146,6 +146,8 @@ def two_grid_coupling(problems: TwoGridProblems, case, voltage: float, model, st
     The characteristic has the free and the blocked state only (linear between: they come from two charge
     states). ``CaseError`` for a model without charge convection; ``ConvergenceError`` after
     ``flow.max_coupling`` iterations (its state: the last characteristic)."""
+    if not branches or any(b not in ("free", "blocked") for b in branches):
+        raise ValueError(f"two-grid branches must be a non-empty subset of ('free', 'blocked'), not {branches!r}")
     if not model.convects_charge:
         raise CaseError("flow.coupling", "two_grid", "'one_way' or 'two_way' for the model "
                         f"{case.electric.model!r}", "it has no charge convection: nothing to couple")
