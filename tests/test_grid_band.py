@@ -325,7 +325,7 @@ def test_the_writer_refuses_what_the_reader_refuses_and_writes_nothing(tmp_path)
 
 def test_the_shipped_pump_case_carries_its_measured_grid_band():
     """cases/paper_pump_curve.toml names the stored band of its shipped grid (measured at 1 kV,
-    docs/grid_convergence.md): a 1 kV row gets 39 % of Δp₀ and 24 % of Q₀ from the stored study, a 3 kV row the
+    docs/grid_convergence.md): a 1 kV row gets 48 % of Δp₀ and 24 % of Q₀ from the stored study, a 3 kV row the
     same fractions labelled extrapolated, and a refined grid is not covered."""
     from ehdflow.config.case import load_case
     from ehdflow.config.files import shipped
@@ -337,9 +337,9 @@ def test_the_shipped_pump_case_carries_its_measured_grid_band():
     assert study is not None
     row = {"voltage_kV": 1.0, "pressure_Pa": 10.0, "flow_rate_mL_min": 2.0}
     cols = grid_band_columns(row, study, section_dict(case.grid))
-    assert cols["dp0_grid_band_Pa"] == pytest.approx(3.9) and cols["Q0_grid_band_mL_min"] == pytest.approx(0.48)
+    assert cols["dp0_grid_band_Pa"] == pytest.approx(4.8) and cols["Q0_grid_band_mL_min"] == pytest.approx(0.48)
     assert BEYOND not in cols["grid_band_source"]
     far = grid_band_columns({**row, "voltage_kV": 3.0}, study, section_dict(case.grid))
-    assert far["dp0_grid_band_Pa"] == pytest.approx(3.9) and BEYOND in far["grid_band_source"]
+    assert far["dp0_grid_band_Pa"] == pytest.approx(4.8) and BEYOND in far["grid_band_source"]
     finer = load_case(shipped("cases/paper_pump_curve.toml"), ["grid.refine=1"])
     assert grid_band_columns(row, study, section_dict(finer.grid))["grid_band_source"] == GRID_DIFFERS
