@@ -143,3 +143,15 @@ def test_two_grid_pump_points_continue_in_voltage():
         assert second.scalars[key] > 1.5 * first.scalars[key] > 0
     assert max(second.coupling_history[-1], first.coupling_history[-1]) <= 1e-4
     assert set(stored_state(second.state)) == {"plain"}
+
+
+def test_the_charge_grids_x_growth_refines_x_only_and_leaves_the_flow_grid_alone():
+    from ehdflow.coupled.two_grid import two_grid_problems
+    from ehdflow.domain.problem import build_problem
+
+    base = build_problem(_case()).grid
+    finer = build_problem(_case(["grid.charge_growth_x=1.05"])).grid
+    assert finer.nx > base.nx and finer.ny == base.ny
+    assert abs(finer.xf[-1] - base.xf[-1]) < 1e-15 and (finer.yf == base.yf).all()
+    pr = two_grid_problems(_case(["flow.coupling=two_grid", "grid.charge_growth_x=1.05"]))
+    assert pr.charge.grid.nx == finer.nx and pr.flow.grid.shape == base.shape

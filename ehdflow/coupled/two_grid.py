@@ -53,7 +53,8 @@ class TwoGridProblems:
 
 def flow_grid_case(case):
     """``case`` with the charge-grid keys off: the grid the flow is solved on."""
-    return replace(case, grid=replace(case.grid, injection_layer_cells=0.0, charge_layer_h_mm=0.0, charge_refine=0))
+    return replace(case, grid=replace(case.grid, injection_layer_cells=0.0, charge_layer_h_mm=0.0, charge_refine=0,
+                                      charge_growth_x=0.0))
 
 
 def two_grid_problems(case, charge_problem=None) -> TwoGridProblems:

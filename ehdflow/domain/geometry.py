@@ -265,7 +265,7 @@ def injection_layer_thickness(gap: float, strength_C: float) -> float:
 def pair_grid(geom: PairGeometry, h_min: float, h_max: float, growth: float,
               refine: int = 0, periodic: bool = True, max_cells: int | None = None,
               flow: bool = False, h_min_y: float | None = None, h_injection: float = 0.0,
-              charge_layer: tuple[float, float] | None = None) -> StructuredGrid:
+              charge_layer: tuple[float, float] | None = None, growth_x: float | None = None) -> StructuredGrid:
     """Graded grid of the pair cell: faces at every electrode edge, refined towards them.
 
     Cells grow from ``h_min`` [m] at the electrode edges (x) and from ``h_min_y`` (default
@@ -275,6 +275,7 @@ def pair_grid(geom: PairGeometry, h_min: float, h_max: float, growth: float,
     (``injection_layer_thickness``). With ``charge_layer = (y, h)`` [m] the cells across the channel are at
     most h at the height y above each wall that carries an electrode, growing by ``CHARGE_LAYER_GROWTH``
     per cell away from it: the band where the gap's wall jet carries the edge of the injected charge.
+    ``growth_x`` (default ``growth``): the growth ratio of the x spacing away from the electrode edges.
 
     A multi-pair cell gets the one-pair x faces repeated ``pairs_per_cell``
     times (identical cells in every pair). With ``max_cells`` the size of the
@@ -315,7 +316,7 @@ def pair_grid(geom: PairGeometry, h_min: float, h_max: float, growth: float,
                 layers_y.append((y, h_layer, CHARGE_LAYER_GROWTH))
     if max_cells is not None and max(geom.length / h_min, geom.height / h_min_y) > max_cells:  # one row too long
         check_grid_budget(int(max(geom.length / h_min, geom.height / h_min_y)), max_cells, flow)
-    xf = graded_faces(xs, refine_x, h_min, h_max, growth, layers=layers_x)
+    xf = graded_faces(xs, refine_x, h_min, h_max, growth if growth_x is None else growth_x, layers=layers_x)
     if n_pairs > 1:
         xf = np.concatenate([xf[:-1] + k * L1 for k in range(n_pairs)] + [[geom.length]])
     yf = graded_faces(ys, refine_y, h_min_y, h_max, growth, layers=layers_y)

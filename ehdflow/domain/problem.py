@@ -123,7 +123,8 @@ def build_problem(case: Case, refine_extra: int = 0) -> PairProblem:
                      g.periodic,
                      max_cells=g.max_cells, flow=case.flow.enabled, h_min_y=(g.h_min_y_mm or g.h_min_mm) * MM,
                      h_injection=injection_cell(case, geom),
-                     charge_layer=(g.charge_layer_y_mm * MM, g.charge_layer_h_mm * MM) if g.charge_layer_h_mm else None)
+                     charge_layer=(g.charge_layer_y_mm * MM, g.charge_layer_h_mm * MM) if g.charge_layer_h_mm else None,
+                     growth_x=g.charge_growth_x or None)
     check_gap_resolution(geom, grid)
     check_peak_distance(geom, case.output.peak_field_distance_mm * MM, g.h_min_mm * MM)
     tags = tag_grid(geom, grid)
