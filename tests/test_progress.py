@@ -229,6 +229,27 @@ def test_the_curve_monitor_rewrites_the_solver_lines_and_feeds_the_heartbeat():
     assert got[2].startswith("pc: blocked 3 kV time average: Δp per pair 43.8 ± n/a (95 %, too_short; 3 windows")
 
 
+def test_a_state_that_prints_nothing_is_named_by_its_start_line():
+    """The pair announces every state ("blocked 2 kV: solving"): a continuation that prints nothing for
+    minutes is named by the heartbeat, not the state before it (which it was: "flow_0.25 state" for 7 minutes
+    of the blocked state's continuation at 4.5 kV)."""
+    from types import SimpleNamespace
+
+    from ehdflow.coupled.pair import CoupledPair
+
+    clock, out = FakeClock(), io.StringIO()
+    mon = CurveMonitor("pc", ["2 kV"], tracker(clock), states_per_item=2, stream=out, clock=clock, heartbeat_s=60.0)
+    seen = []
+    pair = CoupledPair(None, SimpleNamespace(solver=SimpleNamespace(direct_solver="auto", nonlinear_tol=1e-8,
+                                                                     max_nonlinear=60)), None, log=mon.detail)
+    pair.solve_state = lambda branch, voltage: seen.append(branch) or SimpleNamespace(flow_rate=1.0)
+    pair.point(2e3)
+    assert seen == list(pair.branches)
+    clock.advance(61.0)
+    assert mon.heartbeat.tick().startswith(f"pc: still running 2 kV: {pair.branches[-1]} state")
+    assert f"pc: {pair.branches[0]} 2 kV: solving" in lines(out)
+
+
 def test_the_pump_curve_job_builds_its_monitor_from_the_case():
     """The job's monitor: one item per voltage, a voltage's states, the flow per pair in mL/min (× depth)."""
     from ehdflow.config.case import load_case

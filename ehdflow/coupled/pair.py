@@ -588,6 +588,8 @@ class CoupledPair:
         """The states at ``voltage`` [V] in solve order (``branches``): {branch: CoupledState}."""
         out = {}
         for branch in self.branches:
+            if self.log:   # names the state that runs (a continuation prints nothing until its eigenvalues)
+                self.log(f"    {branch} {voltage / KV:.4g} kV: solving")
             try:
                 out[branch] = st = self.solve_state(branch, voltage)
             except ConvergenceError as exc:   # name the state; the pump curve adds the voltage
