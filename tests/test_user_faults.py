@@ -207,7 +207,7 @@ def test_convergence_error_in_a_pump_curve_names_voltage_and_state(monkeypatch):
                      ["case.name='injection pump'", "pump.voltage_min_kV=2", "pump.voltage_max_kV=3",
                       "pump.voltage_step_kV=1", "grid.h_min_mm=0.05", "grid.h_max_mm=0.2"])
 
-    def point(problem, case, voltage, model, state=None, log=None):
+    def point(problem, case, voltage, model, state=None, log=None, execution=None):
         pair = CoupledPair(problem, case, model)
 
         def solve_state(branch, V):
