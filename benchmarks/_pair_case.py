@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import statistics
+import time
 from pathlib import Path
 
 from ehdflow.config.case import load_case
@@ -17,3 +19,13 @@ def pair_case(coarse: bool, overrides=()):
     """(case, problem, model) of the shipped 1.2 mm pump case (``coarse``: on the coarse grid)."""
     case = load_case(CASE, [*(COARSE if coarse else ()), *overrides])
     return case, build_problem(case), get_model(case.electric.model)
+
+
+def median_time(fn, repeat):
+    """(median wall time [s] of ``repeat`` calls of ``fn``, the last call's result)."""
+    times, out = [], None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times), out

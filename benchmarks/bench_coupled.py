@@ -24,11 +24,10 @@ from ehdflow.threads import limit_threads
 limit_threads()  # ehdflow first, before NumPy loads: one BLAS/OpenMP thread (ehdflow.threads)
 
 import argparse
-import statistics
-import time
 
 import numpy as np
-from _pair_case import pair_case  # the benchmarks folder is on sys.path
+from _pair_case import median_time as _median  # the benchmarks folder is on sys.path
+from _pair_case import pair_case
 
 from ehdflow.coupled.pair import CoupledPair
 from ehdflow.errors import ConvergenceError
@@ -36,15 +35,6 @@ from ehdflow.numerics.solvers.bdf import bdf2
 from ehdflow.numerics.solvers.eigen import leading_eigenvalues
 from ehdflow.numerics.solvers.sparse import ReusedFactorisation, factorize, pardiso_available
 from ehdflow.pump.pair import pair_pump_point
-
-
-def _median(fn, repeat):
-    times, out = [], None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times), out
 
 
 def main(argv=None):

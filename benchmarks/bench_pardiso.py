@@ -25,28 +25,18 @@ from ehdflow.threads import limit_threads
 limit_threads()  # ehdflow first, before NumPy loads: one BLAS/OpenMP thread (ehdflow.threads)
 
 import argparse
-import statistics
 import sys
-import time
 
 import numpy as np
 import scipy.sparse as sp
-from _pair_case import pair_case  # the benchmarks folder is on sys.path
+from _pair_case import median_time as _median  # the benchmarks folder is on sys.path
+from _pair_case import pair_case
 from bench_jacobian_pattern import ProductsAssembly, alternate
 
 from ehdflow.coupled.pair import CoupledPair
 from ehdflow.numerics.solvers import sparse
 from ehdflow.numerics.solvers.bdf import bdf2
 from ehdflow.numerics.solvers.sparse import ReusedFactorisation
-
-
-def _median(fn, repeat):
-    times, out = [], None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times), out
 
 
 def main(argv=None):

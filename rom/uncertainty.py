@@ -122,19 +122,28 @@ def not_estimated(why: str) -> dict:
     return {"estimated": False, "note": f"not estimated: {why}"}
 
 
+def _draw(params, voltage: float, samples: int, seed: int, suggested: int):
+    """(sources, absent, pressure factors, flow factors) of ``samples`` draws, or the "not estimated" record
+    (no samples asked for, or a pump curve without intervals)."""
+    if samples <= 0:
+        return not_estimated(f"--uncertainty-samples 0 (give e.g. {suggested} to sample the pump curve's intervals)")
+    sources, notes = interval_sources(params, voltage)
+    if not sources:
+        return {**not_estimated("the pump curve carries no intervals (" + "; ".join(notes) + ")"),
+                "sources": [], "absent": notes}
+    return (sources, notes, *sample_factors(sources, samples, seed))
+
+
 def angular_velocity_interval(params, voltage: float, samples: int, seed: int, run, nominal: float,
                               progress=None) -> dict:
     """The steady angular velocity's 95 % interval over ``samples`` pump curves (module docstring).
 
     ``run(params)`` simulates one robot and returns its steady ω [rad/s] (the nominal run's drive and
     integrator); ``nominal`` [rad/s] is the nominal run's; ``progress(done, total, text)`` after each sample."""
-    if samples <= 0:
-        return not_estimated("--uncertainty-samples 0 (give e.g. 30 to sample the pump curve's intervals)")
-    sources, notes = interval_sources(params, voltage)
-    if not sources:
-        return {**not_estimated("the pump curve carries no intervals (" + "; ".join(notes) + ")"),
-                "sources": [], "absent": notes}
-    fp, fq = sample_factors(sources, samples, seed)
+    drawn = _draw(params, voltage, samples, seed, 30)
+    if isinstance(drawn, dict):
+        return drawn
+    sources, notes, fp, fq = drawn
     omega = []
     for i in range(samples):
         omega.append(run(perturbed(params, float(fp[i]), float(fq[i]))))
@@ -158,13 +167,10 @@ def sweep_intervals(params, voltage: float, samples: int, seed: int, run_sweep, 
     ``angular_velocity_interval``, one pair per sample for every point of the sweep: the curve's error is
     one error whatever the duty). ``run_sweep(params) -> speeds`` runs the sweep; ``nominal``: the nominal
     sweep's speeds. Returns {"estimated", "lo95", "hi95" (per point), "best_index" (per sample), ...}."""
-    if samples <= 0:
-        return not_estimated("--uncertainty-samples 0 (give e.g. 20 to sample the pump curve's intervals)")
-    sources, notes = interval_sources(params, voltage)
-    if not sources:
-        return {**not_estimated("the pump curve carries no intervals (" + "; ".join(notes) + ")"),
-                "sources": [], "absent": notes}
-    fp, fq = sample_factors(sources, samples, seed)
+    drawn = _draw(params, voltage, samples, seed, 20)
+    if isinstance(drawn, dict):
+        return drawn
+    sources, notes, fp, fq = drawn
     rows = []
     for i in range(samples):
         rows.append(np.asarray(run_sweep(perturbed(params, float(fp[i]), float(fq[i]))), float))

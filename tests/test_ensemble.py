@@ -10,16 +10,12 @@ import scipy.sparse as sp
 from ehdflow.numerics.output_analysis import estimate_mean, pool_estimates
 from ehdflow.numerics.solvers.bdf import time_average
 from ehdflow.numerics.solvers.ensemble import EnsembleExecution, ensemble_average, perturbed_starts
+from tests.test_output_analysis import ar1 as ar1_series
 
 
 def ar1(seed, n=4000, phi=0.9, mu=10.0, sd=1.0, trend=0.0):
-    rng = np.random.default_rng(seed)
-    e = rng.normal(0.0, sd * np.sqrt(1 - phi ** 2), n)
-    y = np.empty(n)
-    y[0] = rng.normal(0.0, sd)
-    for i in range(1, n):
-        y[i] = phi * y[i - 1] + e[i]
-    return mu + y + trend * np.arange(n) / n
+    """The output-analysis tests' AR(1) series, plus a linear ``trend`` over the run."""
+    return ar1_series(seed, n, phi, mu, sd) + trend * np.arange(n) / n
 
 
 def pooled(series, confidence=0.95, rel_target=0.05):

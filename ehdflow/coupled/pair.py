@@ -560,8 +560,6 @@ class CoupledPair:
         sysm = self.system
         starts = perturbed_starts(x0, n, sysm.unknown_scales(voltage, x0), sysm.nonnegative, modes,
                                   seed=int(round(voltage)))
-        for x in starts:
-            clipped(x, sysm.nonnegative)
         execution = getattr(self, "execution", None) or EnsembleExecution(workers=self.case.pump.average_workers)
         args = {"case": self.case, "refine_extra": self.problem.refine_extra, "voltage": voltage,
                 "branch": branch, "closure": self.closure(branch, voltage)}

@@ -29,6 +29,7 @@ from ehdflow.errors import ConvergenceError
 from ehdflow.io.atomic import write_bytes_atomic
 from ehdflow.numerics.output_analysis import pool_estimates
 from ehdflow.numerics.solvers.bdf import TimeAverage, time_average
+from ehdflow.numerics.solvers.continuation import clipped
 from ehdflow.sweep.engine import run_sweep
 from ehdflow.sweep.task import Task, task_key
 
@@ -51,8 +52,8 @@ class EnsembleExecution:
 def perturbed_starts(x0, n: int, scales, nonnegative, modes=(), seed: int = 0) -> list:
     """``n`` starts: ``x0`` itself first, then copies with every growing mode (complex eigenvectors) added
     at a random phase and amplitude (0.5–1.5 × ``PERTURBATION`` of its largest scaled entry) and the
-    ``nonnegative`` unknowns multiplied by 1 + ``PERTURBATION``·ξ (ξ standard normal, clipped to ±3), from
-    a generator seeded by ``seed``."""
+    ``nonnegative`` unknowns multiplied by 1 + ``PERTURBATION``·ξ (ξ standard normal, clipped to ±3) and
+    clipped at zero, from a generator seeded by ``seed``."""
     x0 = np.asarray(x0, float)
     rng = np.random.default_rng(seed)
     out = [x0.copy()]
@@ -65,8 +66,8 @@ def perturbed_starts(x0, n: int, scales, nonnegative, modes=(), seed: int = 0) -
             if big > 0:
                 x += rng.uniform(0.5, 1.5) * PERTURBATION * v / big
         xi = np.clip(rng.standard_normal(x[nonnegative].shape), -3.0, 3.0)
-        x[nonnegative] = np.maximum(x[nonnegative] * (1.0 + PERTURBATION * xi), 0.0)
-        out.append(x)
+        x[nonnegative] *= 1.0 + PERTURBATION * xi
+        out.append(clipped(x, nonnegative))
     return out
 
 

@@ -204,11 +204,11 @@ class PardisoLU:
 
     def _fall_back(self):
         PARDISO_STATS["fallbacks"] += 1
-        PARDISO_STATS["last_fallback_residual"] = getattr(self, "last_residual", None)
         self.fallback = lu(self.A)
 
     def _pardiso_solve(self, b):
-        return self.handle.solve(self.M, b)
+        """PARDISO's answer to the real ``b``, shaped as ``b``."""
+        return np.asarray(self.handle.solve(self.M, b), dtype=float).reshape(np.shape(b))
 
     def relative_residual(self, x, b) -> float:
         """‖b − A x‖∞ / ‖b‖∞ of an answer x (0 for b = 0 = x, inf if not finite)."""
@@ -240,20 +240,22 @@ class PardisoLU:
             return self.solve_unrefined(b.real) + 1j * self.solve_unrefined(b.imag)
         if self.fallback is not None:
             return self.fallback.solve(b)
-        return np.asarray(self._pardiso_solve(b.astype(float, copy=False)), dtype=float).reshape(b.shape)
+        return self._pardiso_solve(b.astype(float, copy=False))
 
     def _refined(self, b):
         """PARDISO's answer refined up to ``PARDISO_REFINE_STEPS`` times; None if it fails the check."""
         try:
             x = np.asarray(self._pardiso_solve(b), dtype=float).reshape(b.shape)
-            err, previous = self.relative_residual(x, b), np.inf
+            r = b - self.A @ x                       # one product a step: the check's residual is the correction's
+            err, previous = self._relative(b, r), np.inf
             for _ in range(PARDISO_REFINE_STEPS):
                 if err <= PARDISO_REFINE_TO or not err < 0.5 * previous:
                     break                            # refined, stagnating, or not finite
-                x_new = x + np.asarray(self._pardiso_solve(b - self.A @ x), dtype=float).reshape(b.shape)
-                previous, err_new = err, self.relative_residual(x_new, b)
+                x_new = x + np.asarray(self._pardiso_solve(r), dtype=float).reshape(b.shape)
+                r_new = b - self.A @ x_new
+                previous, err_new = err, self._relative(b, r_new)
                 if err_new < err:
-                    x, err = x_new, err_new
+                    x, r, err = x_new, r_new, err_new
         except Exception:  # noqa: BLE001 - a PARDISO error code: SuperLU decides
             return None
         self.last_residual = err
