@@ -155,3 +155,16 @@ def test_the_charge_grids_x_growth_refines_x_only_and_leaves_the_flow_grid_alone
     assert abs(finer.xf[-1] - base.xf[-1]) < 1e-15 and (finer.yf == base.yf).all()
     pr = two_grid_problems(_case(["flow.coupling=two_grid", "grid.charge_growth_x=1.05"]))
     assert pr.charge.grid.nx == finer.nx and pr.flow.grid.shape == base.shape
+
+
+def test_an_x_growth_below_one_is_refused_by_name(tmp_path):
+    from ehdflow.cli.main import main
+    from ehdflow.domain.problem import build_problem
+
+    msg = r"grid\.charge_growth_x = 0\.5 is invalid: allowed 0 \(grid\.growth\) or 1\.0 to 2\.0"
+    with pytest.raises(CaseError, match=msg):
+        build_problem(_case(["grid.charge_growth_x=0.5"]))
+    out = tmp_path / "run"
+    assert main(["run", str(shipped("cases/paper_pump_ohmic.toml")), "--out", str(out), "--quiet",
+                 "--set", "grid.charge_growth_x=0.5"]) == 2
+    assert not (out / "summary.json").exists()

@@ -80,7 +80,7 @@ class GridSection:
     charge_growth_x: float = meta(0.0, "", "growth ratio of the x spacing away from the electrode edges on the "
                                   "charge grid (the plume edge also runs across x where it rises from the "
                                   "emitter; docs/grid_convergence.md); 0: growth. With flow.coupling = "
-                                  "'two_grid' the flow keeps the base grid", lo=0.0, hi=2.0)
+                                  "'two_grid' the flow keeps the base grid; 0 or 1.0 to 2.0", lo=0.0, hi=2.0)
     refine: int = meta(0, "", "number of uniform 2× refinements applied to the graded grid", lo=0, hi=6)
     charge_refine: int = meta(0, "", "further uniform 2× refinements of the charge grid only (flow.coupling = "
                               "'two_grid'; the flow keeps the base grid)", lo=0, hi=4)

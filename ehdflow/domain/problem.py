@@ -114,6 +114,10 @@ def build_problem(case: Case, refine_extra: int = 0) -> PairProblem:
 
             raise CaseError(f"grid.{key}", value, f"<= grid.h_max_mm = {g.h_max_mm:g} mm"
                             + (" (0: h_min_mm)" if key == "h_min_y_mm" else ""))
+    if g.charge_growth_x and not 1.0 <= g.charge_growth_x <= 2.0:
+        from ehdflow.errors import CaseError
+
+        raise CaseError("grid.charge_growth_x", g.charge_growth_x, "0 (grid.growth) or 1.0 to 2.0")
     if g.charge_refine and case.flow.coupling != "two_grid":
         from ehdflow.errors import CaseError
 
